@@ -1,0 +1,148 @@
+"""Vehicle parameters, invariant frequencies and the eight switching laws (issue 2)."""
+
+import numpy as np
+import pytest
+
+from models import control, vehicle
+from models.control import STRATEGIES, damping
+from models.vehicle import QuarterCar
+
+CAR = QuarterCar.from_paper()
+B1, B2 = vehicle.switching_thresholds(CAR)
+CMIN, CMAX = CAR.c_min, CAR.c_max
+
+
+def test_strategy_names():
+    assert STRATEGIES == ("passive", "sh", "gh", "add", "sh-add", "gh-add", "mixed-sh-gh",
+                          "improved-sh-gh-add")
+    with pytest.raises(ValueError, match="strategy must be one of .*'skyhook'"):
+        control.strategy_code("skyhook")
+
+
+def test_invariant_frequencies_of_paper_car():
+    w = vehicle.invariant_frequencies(CAR)
+    assert round(w["w1"], 3) == 1.078
+    assert round(w["w3"], 3) == 4.543
+    assert round(w["w4"], 3) == 2.151
+    assert B1 == pytest.approx(2 * np.pi * w["w4"]) and B2 == pytest.approx(2 * np.pi * w["w1"])
+
+
+def test_w1_w3_are_invariant_points_of_body_transfer():
+    w = vehicle.invariant_frequencies(CAR)
+    for key in ("w1", "w3"):
+        gains = [abs(vehicle.body_transfer(CAR, w[key], c)) for c in (0.0, 3330.0, 3e4, 1e7)]
+        np.testing.assert_allclose(gains, gains[0], rtol=1e-9)
+    # away from them the gain does depend on c
+    g = [abs(vehicle.body_transfer(CAR, 2.0, c)) for c in (3330.0, 3e4)]
+    assert abs(g[0] - g[1]) > 0.01
+
+
+def test_transfer_functions_static_gain_and_paper_form():
+    assert vehicle.body_transfer(CAR, 0.0) == pytest.approx(1.0)
+    assert vehicle.wheel_transfer(CAR, 0.0) == pytest.approx(1.0)
+    # the printed eq 37 (no c kt s term) differs near wheel hop
+    assert abs(vehicle.body_transfer(CAR, 4.0, paper_form=True)
+               - vehicle.body_transfer(CAR, 4.0)) > 1e-3
+
+
+def law(strategy, z2d, z1d, z2dd=0.0, z1dd=0.0):
+    return damping(strategy, z2d, z1d, z2dd, z1dd, CAR)
+
+
+def test_passive():
+    assert law("passive", 1.0, -1.0, 5.0, 5.0) == CAR.c_passive
+
+
+@pytest.mark.parametrize("z2d, z1d, expected", [
+    (0.2, 0.1, CMAX),    # z2' = 0.2, v_d = 0.1: product > 0
+    (0.2, 0.3, CMIN),    # v_d < 0
+    (-0.2, -0.1, CMAX),  # both negative
+    (0.0, 0.1, CMIN),    # product 0 -> c_min
+])
+def test_sky_hook_eq32(z2d, z1d, expected):
+    assert law("sh", z2d, z1d) == expected
+
+
+@pytest.mark.parametrize("z2d, z1d, expected", [
+    (0.2, 0.1, CMIN),   # z1' v_d = 0.1*0.1 > 0
+    (0.0, 0.1, CMAX),   # v_d = -0.1: z1' v_d < 0
+    (0.3, -0.1, CMAX),  # v_d = 0.4, z1' < 0
+])
+def test_ground_hook_eq33(z2d, z1d, expected):
+    assert law("gh", z2d, z1d) == expected
+
+
+def test_add_body_eq34():
+    assert law("add", 0.2, 0.1, z2dd=1.0) == CMAX
+    assert law("add", 0.2, 0.1, z2dd=-1.0) == CMIN
+
+
+def test_sh_add_eq36_selects_by_b2_squared():
+    # |z2''| > b2 |z2'|: ADD branch; ADD says c_max (z2'' v_d > 0) while SH would say c_min
+    z2d, z1d = -0.01, -0.02  # v_d = 0.01 > 0, z2' v_d < 0 -> SH gives c_min
+    z2dd = 1.01 * B2 * 0.01
+    assert law("sh-add", z2d, z1d, z2dd=z2dd) == CMAX
+    z2dd = 0.99 * B2 * 0.01  # below the crossover: SH branch
+    assert law("sh-add", z2d, z1d, z2dd=z2dd) == CMIN
+    # with the printed b (not b^2) the branch would differ: b2 = 6.77 rad/s, b2^2 = 45.9
+    z2dd = 0.5  # z2''^2 = 0.25 ; b2 z2'^2 = 6.8e-4 (ADD) ; b2^2 z2'^2 = 4.6e-3 (ADD)
+    assert law("sh-add", z2d, z1d, z2dd=z2dd) == CMAX
+
+
+def test_gh_add_eq40_selects_by_b1_squared():
+    z2d, z1d = 0.0, 0.02  # v_d = -0.02; GH says c_max (z1' v_d < 0)
+    # above the crossover |z1''| > b1 |z1'|: GH branch -> c_max even though wheel ADD says c_min
+    assert law("gh-add", z2d, z1d, z1dd=-1.01 * B1 * 0.02) == CMAX
+    # below it: wheel ADD (eq 41), z1'' v_d = (-)(-) > 0 -> c_min
+    assert law("gh-add", z2d, z1d, z1dd=-0.99 * B1 * 0.02) == CMIN
+
+
+def test_gh_add_wheel_add_branch_signs():
+    z2d, z1d = 0.03, 0.02  # v_d = +0.01
+    small = 0.5 * B1 * 0.02
+    assert law("gh-add", z2d, z1d, z1dd=-small) == CMAX  # z1'' v_d < 0
+    assert law("gh-add", z2d, z1d, z1dd=+small) == CMIN
+
+
+def test_improved_eq45_picks_branch_by_wheel_acceleration():
+    state = dict(z2d=-0.01, z1d=-0.02, z2dd=0.0)  # v_d = 0.01; SH: c_min; GH: z1' v_d < 0: c_max
+    # wheel accelerating up: SH-ADD (here SH branch since z2''=0): c_min
+    assert law("improved-sh-gh-add", **state, z1dd=+1.0) == law("sh-add", **state, z1dd=+1.0) == CMIN
+    # wheel accelerating down: GH-ADD; |z1''| > b1 |z1'|: GH: c_max
+    assert law("improved-sh-gh-add", **state, z1dd=-1.0) == law("gh-add", **state, z1dd=-1.0) == CMAX
+
+
+def test_mixed_sh_gh_eq35_ground_term_opposes_wheel_velocity():
+    u, g = control.MIXED_WEIGHT, CAR.c_max
+    z2d, z1d = 0.05, -0.05  # v_d = 0.1, both terms active
+    expected = g * (u * z2d + (1 - u) * (-z1d)) / 0.1
+    assert law("mixed-sh-gh", z2d, z1d) == pytest.approx(np.clip(expected, CMIN, CMAX))
+    z2d, z1d = 0.005, -0.001  # v_d = 0.006: F/v_d = 3e4*(0.3*0.005+0.7*0.001)/0.006 = 11000
+    assert law("mixed-sh-gh", z2d, z1d) == pytest.approx(11000.0)
+    assert law("mixed-sh-gh", 0.1, 0.1) == CMIN  # v_d = 0
+
+
+@pytest.mark.parametrize("field, value", [
+    ("m_sprung", 0.0), ("m_unsprung", -1.0), ("k_tyre", 0.0), ("c_min", -5.0),
+    ("k_suspension", float("nan")),
+])
+def test_quarter_car_validation_names_field(field, value):
+    kw = dict(m_sprung=1.0, m_unsprung=1.0, k_suspension=1.0, k_tyre=1.0, c_passive=1.0,
+              c_min=0.5, c_max=2.0)
+    kw[field] = value
+    with pytest.raises(ValueError, match=field):
+        QuarterCar(**kw)
+
+
+def test_c_min_above_c_max():
+    with pytest.raises(ValueError, match="c_min .*c_max"):
+        CAR.with_damping(c_min=5e4)
+
+
+def test_controller_options_validation():
+    with pytest.raises(ValueError, match="sample_rate_hz"):
+        control.ControllerOptions(sample_rate_hz=0)
+    with pytest.raises(ValueError, match="mixed_weight"):
+        control.ControllerOptions(mixed_weight=1.5)
+    with pytest.raises(ValueError, match="exceeds the integration rate"):
+        control.ControllerOptions(sample_rate_hz=2000).hold_steps(1e-3)
