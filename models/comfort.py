@@ -19,7 +19,8 @@ its ends. ``method="iir"`` is the bilinear transform of the same analogue filter
 from rest). Its gain error is frequency warping, f_analogue = (fs / pi) tan(pi f / fs); with the
 100 Hz band limit warped as well, the maximum relative gain error over 0.1-80 Hz is 3.4 % at
 fs = 1 kHz (Wk, Wd, Wb alike) and falls as 1/fs^2 (0.84 % at 2 kHz, 0.21 % at 4 kHz); over
-0.1-20 Hz, which holds the paper's 0.45-14 Hz band, it is under 0.14 % at 1 kHz. ``iir_gain_error`` computes it for any fs and band.
+0.1-20 Hz, which holds the paper's 0.45-14 Hz band, it is under 0.14 % at 1 kHz.
+``iir_gain_error`` computes it for any fs and band.
 """
 
 from __future__ import annotations
@@ -156,8 +157,7 @@ def _weighting(weighting: str | WeightingParameters) -> WeightingParameters:
     if isinstance(weighting, str) and weighting in WEIGHTINGS:
         return WEIGHTINGS[weighting]
     raise ValueError(
-        f"weighting must be one of {sorted(WEIGHTINGS)} or a WeightingParameters, "
-        f"got {weighting!r}"
+        f"weighting must be one of {sorted(WEIGHTINGS)} or a WeightingParameters, got {weighting!r}"
     )
 
 
@@ -239,17 +239,22 @@ def weighting_response(
     p = _weighting(weighting)
     f = np.asarray(frequency_hz, dtype=float)
     if np.any(f < 0):
-        raise ValueError(f"frequency_hz must be >= 0, got minimum {np.nanmin(f)!r}")
+        raise ValueError(f"frequency_hz must be >= 0, got minimum {float(np.nanmin(f))!r}")
     s = 2j * np.pi * f
-    w1, w2, w3, w4 = (2.0 * np.pi * x for x in (p.f1, p.f2, p.f3, p.f4))
-    sq2 = np.sqrt(2.0)
-    h = s**2 / (s**2 + sq2 * w1 * s + w1**2)
-    h = h * w2**2 / (s**2 + sq2 * w2 * s + w2**2)
-    h = h * p.k * (1.0 + s / w3) / (1.0 + s / (p.q4 * w4) + (s / w4) ** 2)
-    if p.f5 is not None:
-        w5, w6 = 2.0 * np.pi * p.f5, 2.0 * np.pi * p.f6
-        h = h * (1.0 + s / (p.q5 * w5) + (s / w5) ** 2) / (1.0 + s / (p.q6 * w6) + (s / w6) ** 2)
-        h = h * (w5 / w6) ** 2
+    with np.errstate(invalid="ignore"):  # NaN frequencies propagate quietly
+        w1, w2, w3, w4 = (2.0 * np.pi * x for x in (p.f1, p.f2, p.f3, p.f4))
+        sq2 = np.sqrt(2.0)
+        h = s**2 / (s**2 + sq2 * w1 * s + w1**2)
+        h = h * w2**2 / (s**2 + sq2 * w2 * s + w2**2)
+        h = h * p.k * (1.0 + s / w3) / (1.0 + s / (p.q4 * w4) + (s / w4) ** 2)
+        if p.f5 is not None:
+            w5, w6 = 2.0 * np.pi * p.f5, 2.0 * np.pi * p.f6
+            h = (
+                h
+                * (1.0 + s / (p.q5 * w5) + (s / w5) ** 2)
+                / (1.0 + s / (p.q6 * w6) + (s / w6) ** 2)
+            )
+            h = h * (w5 / w6) ** 2
     return h
 
 
@@ -402,9 +407,7 @@ def third_octave_bands(
     k_lo = math.ceil(10.0 * math.log10(f_low_hz / _NOMINAL_TOLERANCE) - 1e-9)
     k_hi = math.floor(10.0 * math.log10(f_high_hz * _NOMINAL_TOLERANCE) + 1e-9)
     if k_hi < k_lo:
-        raise ValueError(
-            f"no 1/3-octave band centre lies in [{f_low_hz}, {f_high_hz}] Hz"
-        )
+        raise ValueError(f"no 1/3-octave band centre lies in [{f_low_hz}, {f_high_hz}] Hz")
     centres = 10.0 ** (np.arange(k_lo, k_hi + 1) / 10.0)
     return centres, centres / _BAND_EDGE, centres * _BAND_EDGE
 
@@ -458,7 +461,9 @@ def band_rms(
     else:
         centres = np.atleast_1d(np.asarray(centres_hz, dtype=float))
         if centres.ndim != 1 or centres.size == 0 or np.any(~(centres > 0)):
-            raise ValueError(f"centres_hz must be a 1-D array of positive values, got {centres_hz!r}")
+            raise ValueError(
+                f"centres_hz must be a 1-D array of positive values, got {centres_hz!r}"
+            )
         lower, upper = centres / _BAND_EDGE, centres * _BAND_EDGE
     n = x.shape[-1]
     duration = n / fs_hz
@@ -612,7 +617,7 @@ def evdv(a_w: float | np.ndarray, exposure_s: float = EIGHT_HOURS_S) -> float | 
     """
     a = np.asarray(a_w, dtype=float)
     if np.any(a < 0):
-        raise ValueError(f"a_w must be >= 0, got minimum {np.nanmin(a)!r}")
+        raise ValueError(f"a_w must be >= 0, got minimum {float(np.nanmin(a))!r}")
     exposure_s = _positive_scalar("exposure_s", exposure_s)
     out = 1.4 * a * exposure_s**0.25
     return float(out) if out.ndim == 0 else out
@@ -779,7 +784,7 @@ def l_aw(
     """
     a = np.asarray(a_floor, dtype=float)
     if np.any(~(a > 0) & ~np.isnan(a)):
-        raise ValueError(f"a_floor must be > 0, got minimum {np.nanmin(a)!r}")
+        raise ValueError(f"a_floor must be > 0, got minimum {float(np.nanmin(a))!r}")
     floor_to_seat = _positive_scalar("floor_to_seat", floor_to_seat)
     reference = _positive_scalar("reference", reference)
     out = 20.0 * np.log10(a / (floor_to_seat * reference))

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from numbers import Real
 from dataclasses import dataclass, replace
+from numbers import Real
+from types import MappingProxyType
 
 import numpy as np
 
@@ -45,8 +46,9 @@ __all__ = [
 
 _MPA_TO_KPA = 1000.0  # the "x 1000" of eqs 6-8: the regression gives MPa
 
-CBR_B = {"80": 0.01, "45": 0.017, "25": 0.017, "10": 0.025, "7": 0.025}
-"""B of eq 5 by granular-layer CBR class [%] (paper section 2.3, South African materials) [1/kPa]."""
+CBR_B = MappingProxyType({"80": 0.01, "45": 0.017, "25": 0.017, "10": 0.025, "7": 0.025})
+"""B of eq 5 [1/kPa] by granular-layer CBR class [%] (paper section 2.3, South African
+materials); read-only."""
 
 LIMITATIONS = (
     "Pavement coefficients (A, m, n, r, h, B, 18e-6, 0.813) are taken from the paper and are not "
@@ -193,7 +195,7 @@ def cbr_b(cbr_class: str | float) -> float:
 def _nonnegative(name: str, value: float | np.ndarray) -> np.ndarray:
     x = np.asarray(value, dtype=float)
     if np.any(x < 0):
-        raise ValueError(f"{name} must be >= 0, got minimum {np.nanmin(x)!r}")
+        raise ValueError(f"{name} must be >= 0, got minimum {float(np.nanmin(x))!r}")
     return x
 
 
@@ -476,7 +478,7 @@ def dlc(
     d = _nonnegative("rms_dynamic_load", rms_dynamic_load)
     s = np.asarray(static_load, dtype=float)
     if np.any(~(s > 0)):
-        raise ValueError(f"static_load must be > 0, got minimum {np.nanmin(s)!r}")
+        raise ValueError(f"static_load must be > 0, got minimum {float(np.nanmin(s))!r}")
     return _out(d / s)
 
 

@@ -1,0 +1,120 @@
+"""Atomic, hive-partitioned Parquet datasets of a run.
+
+Layout: ``OUT/datasets/<name>/route=<route>/run_id=<run_id>/part-0.parquet``.
+
+A run's partitions are first written complete under ``OUT/.staging/<token>/`` (same filesystem),
+then each is moved into place with one ``os.replace`` of its directory; a previous partition of
+the same route and run id is moved aside first and deleted only after the new one is in place.
+A failure while writing therefore leaves no partial partition in ``datasets/``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+from pipeline import schemas
+
+NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+def check_name(kind: str, value: str) -> str:
+    """Validate a route name or run id before it becomes a path part.
+
+    Allowed: letters, digits, ``-`` and ``_``, 1 to 64 characters.
+    """
+    if not isinstance(value, str) or not NAME_RE.match(value):
+        raise ValueError(f"{kind} must be 1-64 letters, digits, '-' or '_' "
+                         f"(it becomes a folder name); got {value!r}")
+    return value
+
+
+def to_table(name: str, frame: pd.DataFrame) -> pa.Table:
+    """Convert ``frame`` to the dataset's explicit schema; missing or extra columns are errors."""
+    sch = schemas.schema(name)
+    want = [f.name for f in sch]
+    missing = [c for c in want if c not in frame.columns]
+    extra = [c for c in frame.columns if c not in want]
+    if missing or extra:
+        raise ValueError(f"dataset {name!r}: columns do not match its schema; missing {missing}, "
+                         f"unexpected {extra}; required {want}")
+    return pa.Table.from_pandas(frame[want], schema=sch, preserve_index=False)
+
+
+def partition_dir(out_dir: Path, name: str, route: str, run_id: str) -> Path:
+    return Path(out_dir) / "datasets" / name / f"route={route}" / f"run_id={run_id}"
+
+
+def write_run(out_dir, route: str, run_id: str, frames: Mapping[str, pd.DataFrame]) -> list[Path]:
+    """Write the datasets of one run atomically; returns the partition directories.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output root ``OUT``.
+    route, run_id : str
+        Partition keys, validated by :func:`check_name`.
+    frames : mapping name -> DataFrame
+        One frame per dataset, with exactly the columns of :mod:`pipeline.schemas`.
+    """
+    out_dir = Path(out_dir)
+    check_name("route", route)
+    check_name("run_id", run_id)
+    tables = {name: to_table(name, df) for name, df in frames.items()}  # validate all first
+    staging = out_dir / ".staging" / uuid.uuid4().hex
+    try:
+        for name, table in tables.items():
+            d = partition_dir(staging, name, route, run_id)
+            d.mkdir(parents=True)
+            pq.write_table(table, d / "part-0.parquet")
+        placed = []
+        for name in tables:
+            src = partition_dir(staging, name, route, run_id)
+            dst = partition_dir(out_dir, name, route, run_id)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            old = None
+            if dst.exists():
+                old = dst.with_name(dst.name + f".old-{uuid.uuid4().hex[:8]}")
+                os.replace(dst, old)
+            os.replace(src, dst)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+            placed.append(dst)
+        return placed
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        try:
+            (out_dir / ".staging").rmdir()
+        except OSError:
+            pass
+
+
+def read(out_dir, name: str, route: str | None = None, run_id: str | None = None) -> pd.DataFrame:
+    """Read dataset ``name`` (optionally one route and run) into a DataFrame.
+
+    The partition keys come back as string columns ``route`` and ``run_id``.
+    """
+    root = Path(out_dir) / "datasets" / name
+    sch = schemas.schema(name)
+    if not root.exists():
+        return pd.DataFrame({f.name: pd.Series(dtype=object) for f in sch})
+    part = ds.partitioning(schemas.partitioning_schema(), flavor="hive")
+    full = pa.schema(list(sch) + list(schemas.partitioning_schema()), metadata=sch.metadata)
+    dataset = ds.dataset(root, format="parquet", partitioning=part, schema=full,
+                         exclude_invalid_files=True)
+    flt = None
+    if route is not None:
+        flt = ds.field("route") == route
+    if run_id is not None:
+        f2 = ds.field("run_id") == run_id
+        flt = f2 if flt is None else flt & f2
+    return dataset.to_table(filter=flt).to_pandas()

@@ -1,0 +1,114 @@
+"""Arrow schemas of trackwear's Parquet datasets, declared once with units and descriptions.
+
+Each dataset lives under ``OUT/datasets/<name>/route=<route>/run_id=<run_id>/part-0.parquet``
+(hive partitioning by ``route`` and ``run_id``). The schema-level metadata carries, per column,
+its unit and description as JSON (field-level metadata does not survive a dataset write; schema
+metadata does), plus the dataset's name and schema version.
+
+Read with pandas::
+
+    pd.read_parquet("out/datasets/damage", filters=[("route", "=", "demo")])
+
+or DuckDB::
+
+    SELECT * FROM read_parquet('out/datasets/damage/**/*.parquet', hive_partitioning = true)
+"""
+
+from __future__ import annotations
+
+import json
+
+import pyarrow as pa
+
+SCHEMA_VERSION = "1"
+
+# name: [(column, arrow type, unit, description), ...]
+COLUMNS: dict[str, list[tuple[str, pa.DataType, str, str]]] = {
+    "trajectories": [
+        ("pattern", pa.string(), "", "service pattern, day type.time band"),
+        ("trip", pa.int32(), "", "sample trip number within the pattern"),
+        ("time_s", pa.float64(), "s", "time since the train's departure"),
+        ("chainage_m", pa.float64(), "m", "distance along the route"),
+        ("speed_m_s", pa.float64(), "m/s", "train speed"),
+        ("accel_m_s2", pa.float64(), "m/s^2", "longitudinal acceleration (negative braking)"),
+    ],
+    "wheel_loads": [
+        ("pattern", pa.string(), "", "service pattern"),
+        ("strategy", pa.string(), "", "damper strategy"),
+        ("seed", pa.int32(), "", "sample trip / road-independent seed"),
+        ("segment_id", pa.string(), "", "pavement segment"),
+        ("wheel", pa.string(), "", "wheel name car<i>.axle<j>.<left|right>"),
+        ("static_load_kn", pa.float64(), "kN", "static wheel load"),
+        ("rms_dynamic_load_kn", pa.float64(), "kN", "rms dynamic tyre force over the segment"),
+        ("max_dynamic_load_kn", pa.float64(), "kN", "largest dynamic tyre force over the segment"),
+        ("dlc", pa.float64(), "", "dynamic load coefficient rms dynamic / static"),
+    ],
+    "comfort": [
+        ("pattern", pa.string(), "", "service pattern"),
+        ("strategy", pa.string(), "", "damper strategy"),
+        ("seed", pa.int32(), "", "sample trip"),
+        ("point", pa.string(), "", "floor point car<i>.<front|rear>_aisle"),
+        ("a_w_m_s2", pa.float64(), "m/s^2", "frequency-weighted rms floor acceleration (Wk, eq 3)"),
+        ("evdv", pa.float64(), "m/s^1.75", "estimated vibration dose value over the exposure (eq 2)"),
+        ("vdv", pa.float64(), "m/s^1.75", "vibration dose value of the trip (eq 1)"),
+        ("crest_factor", pa.float64(), "", "peak / rms of the weighted acceleration"),
+        ("l_aw_db", pa.float64(), "dB", "weighted vibration level of the seat (eq 4)"),
+        ("reaction", pa.string(), "", "comfort reactions of Table 1 that apply, joined by '; '"),
+    ],
+    "spectra": [
+        ("pattern", pa.string(), "", "service pattern"),
+        ("strategy", pa.string(), "", "damper strategy"),
+        ("point", pa.string(), "", "floor point"),
+        ("band_center_hz", pa.float64(), "Hz", "1/3-octave band centre (exact base-10)"),
+        ("band_rms_m_s2", pa.float64(), "m/s^2", "unweighted floor acceleration rms in the band"),
+    ],
+    "damage": [
+        ("strategy", pa.string(), "", "damper strategy"),
+        ("segment_id", pa.string(), "", "pavement segment"),
+        ("chainage_start_m", pa.float64(), "m", "segment start"),
+        ("chainage_end_m", pa.float64(), "m", "segment end"),
+        ("horizon_years", pa.int32(), "year", "assessment horizon"),
+        ("passes", pa.int64(), "", "train passes over the horizon (eq 8 N)"),
+        ("static_load_kn", pa.float64(), "kN", "static axle load P_s (eq 7)"),
+        ("dynamic_load_kn", pa.float64(), "kN", "dynamic axle load P_d (eq 7)"),
+        ("sigma_v_kpa", pa.float64(), "kPa", "axle load stress (eq 7)"),
+        ("delta_p_mm", pa.float64(), "mm", "permanent deformation (eq 8, strain hardening over patterns)"),
+        ("reduction_vs_passive_pct", pa.float64(), "%", "100 (1 - delta_p / delta_p passive)"),
+        ("valid", pa.bool_(), "", "stress and deformation inside the law's calibrated range"),
+    ],
+    "runs": [  # route and run_id come from the partition keys
+        ("status", pa.string(), "", "succeeded or failed"),
+        ("started_at", pa.timestamp("us", tz="UTC"), "", "start time"),
+        ("finished_at", pa.timestamp("us", tz="UTC"), "", "end time"),
+        ("package_version", pa.string(), "", "trackwear version"),
+        ("input_hashes", pa.string(), "", "JSON: input file -> sha256"),
+        ("parameters", pa.string(), "", "JSON: run parameters"),
+        ("error", pa.string(), "", "error message of a failed run"),
+    ],
+}
+
+PARTITION_COLUMNS = ("route", "run_id")
+
+
+def schema(name: str) -> pa.Schema:
+    """Arrow schema of dataset ``name`` (without the partition columns), with unit metadata."""
+    if name not in COLUMNS:
+        raise ValueError(f"unknown dataset {name!r}; datasets: {', '.join(COLUMNS)}")
+    cols = COLUMNS[name]
+    meta = {
+        "trackwear.dataset": name,
+        "trackwear.schema_version": SCHEMA_VERSION,
+        "trackwear.units": json.dumps({c: u for c, _, u, _ in cols}),
+        "trackwear.descriptions": json.dumps({c: d for c, _, _, d in cols}),
+    }
+    return pa.schema([pa.field(c, t) for c, t, _, _ in cols], metadata=meta)
+
+
+def partitioning_schema() -> pa.Schema:
+    """Explicit schema of the hive partition keys (read them back as strings)."""
+    return pa.schema([pa.field(c, pa.string()) for c in PARTITION_COLUMNS])
+
+
+def units(name: str) -> dict[str, str]:
+    """Column -> unit of dataset ``name``."""
+    return {c: u for c, _, u, _ in COLUMNS[name]}
