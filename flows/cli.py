@@ -39,12 +39,143 @@ def _compare(args) -> int:
     return 0
 
 
+def _csv(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _years(value: str) -> list[int]:
+    try:
+        years = [int(v) for v in _csv(value)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--years takes whole years separated by commas, e.g. 1,5,10; got {value!r}") from None
+    if not years or any(y < 1 for y in years):
+        raise argparse.ArgumentTypeError(f"--years must be whole years >= 1, got {value!r}")
+    return years
+
+
+def _strategies(value: str) -> list[str]:
+    from models.control import STRATEGIES
+
+    names = _csv(value)
+    bad = [n for n in names if n not in STRATEGIES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown strategy {', '.join(bad) or value!r}; allowed: {', '.join(STRATEGIES)}")
+    return names
+
+
+def _run(args) -> int:
+    """Assess a route end to end with the Prefect flow; then write its report."""
+    from flows import assess_flow
+
+    run_id = assess_flow.run(args.route_dir, out_dir=args.out, strategies=args.strategies,
+                             years=args.years, seeds=args.seeds, runner=args.runner,
+                             dask_address=args.dask_address, workers=args.workers,
+                             run_id=args.run_id, report=not args.no_report,
+                             use_cache=not args.no_cache)
+    print(f"run {run_id}: datasets under {args.out}/datasets, report under {args.out}/reports")
+    return 0
+
+
+def _validate(args) -> int:
+    """Check a route folder: config, GTFS feed, SUMO files, service patterns."""
+    from pipeline.assess import prepare
+    from pipeline.traffic import load_sumo_config, route_geometry
+
+    plan = prepare(args.route_dir)
+    geo = route_geometry(load_sumo_config(args.route_dir))
+    print(f"route {plan.route}: {len(plan.patterns)} service patterns, "
+          f"{len(plan.traffic_jobs)} sample trips, {plan.parameters['annual_passes']} passes "
+          f"in the first year, route length {geo.length_m:.0f} m: OK")
+    return 0
+
+
+def _report(args) -> int:
+    """Write the PDF report of a run that exists under OUT."""
+    from reports.route_report import build_report
+
+    path = build_report(args.out_dir, args.route, args.run)
+    print(path)
+    return 0
+
+
+def _serve(args) -> int:
+    """Register one scheduled deployment per route and serve them (needs a Prefect server)."""
+    from flows import assess_flow
+
+    ids = assess_flow.serve(args.route_dirs, out_dir=args.out, register_only=args.register_only)
+    for i in ids:
+        print(i)
+    return 0
+
+
+def _paper(args) -> int:
+    """The paper's case beside its Tables 4, 6, 7 and 9."""
+    from pipeline import paper
+
+    paper.main(out_dir=args.out, seconds=args.seconds, seed=args.seed)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from models.control import STRATEGIES
+
     p = argparse.ArgumentParser(prog="trackwear", description=(
         "Pavement damage and ride comfort of guided rubber-tyred transit under semi-active "
         "suspension strategies."))
-    sub = p.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("compare", help="quarter-car comparison of the eight strategies")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="assess a route end to end (Prefect flow), then report",
+                       description=_run.__doc__)
+    r.add_argument("route_dir", help="route folder holding route.toml")
+    r.add_argument("--out", default="out", help="output folder for datasets and reports (default out)")
+    r.add_argument("--strategies", type=_strategies, default=list(STRATEGIES),
+                   help="comma-separated damper strategies (default all eight: "
+                        + ",".join(STRATEGIES) + "); passive is always included")
+    r.add_argument("--years", type=_years, default=None,
+                   help="assessment horizons in years, e.g. 1,5,10 (default the route's)")
+    r.add_argument("--seeds", type=int, default=None,
+                   help="SUMO sample trips per service pattern (default the route's sumo.sample_trips)")
+    r.add_argument("--runner", choices=("process", "dask"), default="process",
+                   help="task runner: a local process pool (default) or Dask")
+    r.add_argument("--dask-address", default=None,
+                   help="address of an existing dask.distributed scheduler (with --runner dask); "
+                        "without it a local cluster is started")
+    r.add_argument("--workers", type=int, default=None, help="worker processes (default 2)")
+    r.add_argument("--run-id", default=None, help="run id (default: UTC time and a random suffix)")
+    r.add_argument("--no-report", action="store_true", help="do not write the PDF report")
+    r.add_argument("--no-cache", action="store_true", help="recompute cached simulations")
+    r.set_defaults(func=_run)
+
+    v = sub.add_parser("validate", help="check a route folder without simulating",
+                       description=_validate.__doc__)
+    v.add_argument("route_dir", help="route folder holding route.toml")
+    v.set_defaults(func=_validate)
+
+    rp = sub.add_parser("report", help="write the PDF report of a run", description=_report.__doc__)
+    rp.add_argument("out_dir", help="output folder of the run (the --out of run)")
+    rp.add_argument("--route", required=True, help="route name")
+    rp.add_argument("--run", default=None, help="run id (default: the route's latest run)")
+    rp.set_defaults(func=_report)
+
+    sv = sub.add_parser("serve", help="scheduled nightly deployments, one per route",
+                        description=_serve.__doc__)
+    sv.add_argument("route_dirs", nargs="+", help="route folders")
+    sv.add_argument("--out", default="out", help="output folder of the scheduled runs")
+    sv.add_argument("--register-only", action="store_true",
+                    help="create the deployments on the server and exit instead of serving")
+    sv.set_defaults(func=_serve)
+
+    pp = sub.add_parser("paper", help="the paper's case beside its Tables 4, 6, 7, 9",
+                        description=_paper.__doc__)
+    pp.add_argument("--out", default="out", help="folder for the Parquet tables (default out)")
+    pp.add_argument("--seconds", type=float, default=120.0, help="simulated time [s]")
+    pp.add_argument("--seed", type=int, default=1, help="road profile seed")
+    pp.set_defaults(func=_paper)
+
+    c = sub.add_parser("compare", help="quarter-car comparison of the eight strategies",
+                       description=_compare.__doc__)
     c.add_argument("--road-class", default="B", help="ISO 8608 class A-H (default B)")
     c.add_argument("--speed-kmh", type=float, default=60.0, help="constant speed [km/h]")
     c.add_argument("--seconds", type=float, default=120.0, help="simulated time [s]")
@@ -59,8 +190,12 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError) as exc:
+        # configuration, feed and input errors: a message that names the file and field
         print(f"trackwear {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # e.g. a SUMO run that failed
+        print(f"trackwear {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,223 @@
+"""Prefect flow ``assess-route``: thin tasks over the plain stages of :mod:`pipeline.assess`.
+
+extract (plan the route) -> transform (SUMO trips, vehicle simulations fanned out over
+(pattern, strategy, seed)) -> load (atomic Parquet datasets, artifacts, report).
+
+Task runners: a process pool by default (libsumo is not thread-safe; each SUMO trip also runs
+in its own child process), or Dask (``runner="dask"``) on an existing dask.distributed scheduler
+(``dask_address``) or a local cluster.
+
+Caching: the simulation tasks' cache keys are the sha256 of the route's input files, the
+package version and the task's own arguments (not Prefect's TASK_SOURCE, which would miss a
+change deep in ``models/``), so a re-run with the same inputs reuses the stored results.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from datetime import timedelta
+
+from prefect import flow, get_run_logger, task
+from prefect.artifacts import create_markdown_artifact, create_table_artifact
+from prefect.cache_policies import NO_CACHE
+from prefect.schedules import Cron
+from prefect.task_runners import ProcessPoolTaskRunner
+
+from pipeline import assess
+from pipeline.config import load_route
+
+
+def _inputs_key(route_dir) -> str:
+    cfg = load_route(route_dir)
+    return json.dumps(cfg.input_hashes(), sort_keys=True)
+
+
+def _cache_key(task_name: str, route_dir, *parts) -> str:
+    blob = json.dumps([task_name, assess.package_version(), _inputs_key(route_dir),
+                       *[json.dumps(p, sort_keys=True, default=str) for p in parts]])
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def traffic_key(context, parameters) -> str:
+    """Cache key of a SUMO trip: inputs, version, the job (pattern, demand, dwell, seed)."""
+    return _cache_key("traffic", parameters["route_dir"], parameters["job"])
+
+
+def vehicle_key(context, parameters) -> str:
+    """Cache key of a vehicle run: inputs, version, pattern, strategy and trip.
+
+    The trajectory argument is determined by the inputs and the trip's seed, so it is not
+    hashed (DataFrames hash badly).
+    """
+    p = parameters
+    return _cache_key("vehicle", p["route_dir"], p["pattern"], p["strategy"], p["trip"])
+
+
+CACHE_DAYS = 30
+
+
+@task(name="plan-route", cache_policy=NO_CACHE)
+def plan_route(route_dir: str, strategies: Sequence[str], years: Sequence[int] | None,
+               seeds: int | None) -> assess.Plan:
+    """Read the route, its timetable and passes; list the jobs."""
+    return assess.prepare(route_dir, strategies, years, seeds)
+
+
+@task(name="simulate-traffic", task_run_name="traffic {job[pattern]} trip {job[trip]}",
+      cache_key_fn=traffic_key, cache_expiration=timedelta(days=CACHE_DAYS),
+      persist_result=True, retries=1, retry_delay_seconds=2)
+def simulate_traffic(route_dir: str, job: dict, cache_dir: str | None = None):
+    """One SUMO sample trip of a pattern."""
+    return assess.run_traffic(route_dir, job, cache_dir=cache_dir)
+
+
+@task(name="simulate-vehicle", task_run_name="simulate {pattern} {strategy} trip {trip}",
+      cache_key_fn=vehicle_key, cache_expiration=timedelta(days=CACHE_DAYS),
+      persist_result=True)
+def simulate_vehicle(route_dir: str, pattern: str, strategy: str, trip: int, trajectory):
+    """The train with one damper strategy over one sample trip."""
+    return assess.run_vehicle(route_dir, pattern, strategy, trip, trajectory)
+
+
+@task(name="assemble-datasets", cache_policy=NO_CACHE)
+def assemble_datasets(plan: assess.Plan, trajectories: list, cases: list) -> dict:
+    """Reduce the stage results to the run's datasets."""
+    return assess.finish(plan, trajectories, cases)
+
+
+@task(name="write-datasets", cache_policy=NO_CACHE)
+def write_datasets(out_dir: str, plan: assess.Plan, frames: dict, run_id: str,
+                   started_at: dt.datetime) -> None:
+    """Write all partitions atomically, the runs row last."""
+    assess.write_outputs(out_dir, plan, frames, run_id, started_at,
+                         dt.datetime.now(dt.UTC))
+
+
+@task(name="build-report", cache_policy=NO_CACHE)
+def build_report(out_dir: str, route: str, run_id: str) -> str:
+    """The PDF report of the run."""
+    from reports.route_report import build_report as _build
+
+    return str(_build(out_dir, route, run_id))
+
+
+def _artifacts(plan: assess.Plan, frames: dict, run_id: str) -> None:
+    dmg = frames["damage"]
+    h = max(plan.years)
+    worst = (dmg[dmg.horizon_years == h].groupby("strategy", sort=False)
+             .agg(delta_p_mm=("delta_p_mm", "max"),
+                  reduction_vs_passive_pct=("reduction_vs_passive_pct", "mean"),
+                  valid=("valid", "all")).reset_index())
+    table = [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}
+             for r in worst.to_dict("records")]
+    key = f"{plan.route}-damage".lower().replace("_", "-")
+    create_table_artifact(table=table, key=key,
+                          description=f"Worst-segment delta_p at {h} years, run {run_id}")
+    best = worst.sort_values("delta_p_mm").iloc[0]
+    md = (f"# {plan.parameters.get('route_title', plan.route)}: run {run_id}\n\n"
+          f"* strategies: {', '.join(plan.strategies)}\n* horizons: {list(plan.years)} years\n"
+          f"* sample trips per pattern: {plan.seeds}\n"
+          f"* least worst-segment rut at {h} years: **{best.strategy}** "
+          f"({best.delta_p_mm:.2f} mm)\n")
+    create_markdown_artifact(markdown=md, key=f"{plan.route}-summary".lower().replace("_", "-"))
+
+
+def make_task_runner(runner: str = "process", dask_address: str | None = None,
+                     workers: int | None = None):
+    """The task runner for ``runner`` ("process" or "dask")."""
+    if runner == "process":
+        return ProcessPoolTaskRunner(max_workers=workers or min(2, os.cpu_count() or 1))
+    if runner == "dask":
+        from prefect_dask import DaskTaskRunner
+
+        if dask_address:
+            return DaskTaskRunner(address=dask_address)
+        return DaskTaskRunner(cluster_kwargs={"n_workers": workers or min(2, os.cpu_count() or 1),
+                                              "threads_per_worker": 1, "processes": True,
+                                              "dashboard_address": None})
+    raise ValueError(f"runner must be 'process' or 'dask', got {runner!r}")
+
+
+@flow(name="assess-route", flow_run_name="assess {route_dir}", log_prints=True)
+def assess_route(route_dir: str, out_dir: str = "out",
+                 strategies: Sequence[str] = assess.STRATEGIES,
+                 years: Sequence[int] | None = None, seeds: int | None = None,
+                 run_id: str | None = None, report: bool = True,
+                 use_cache: bool = True) -> str:
+    """Assess one route end to end; returns the run id."""
+    from pipeline import datasets
+
+    logger = get_run_logger()
+    started = dt.datetime.now(dt.UTC)
+    run_id = datasets.check_name("run_id", run_id or assess.new_run_id(started))
+    route_dir = str(route_dir)
+    plan = None
+    try:
+        plan = plan_route(route_dir, list(strategies), list(years) if years else None, seeds)
+        opts = {} if use_cache else {"refresh_cache": True}
+        traffic = simulate_traffic.with_options(**opts)
+        vehicle = simulate_vehicle.with_options(**opts)
+        traj_futures = [traffic.submit(route_dir, job) for job in plan.traffic_jobs]
+        case_futures = []
+        for job, tf in zip(plan.traffic_jobs, traj_futures):
+            for s in plan.strategies:
+                case_futures.append(vehicle.submit(route_dir, job["pattern"], s, job["trip"], tf))
+        trajectories = [f.result() for f in traj_futures]
+        cases = [f.result() for f in case_futures]
+        logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
+        frames = assemble_datasets(plan, trajectories, cases)
+        write_datasets(out_dir, plan, frames, run_id, started)
+        _artifacts(plan, frames, run_id)
+        if report:
+            path = build_report(out_dir, plan.route, run_id)
+            logger.info("report: %s", path)
+        return run_id
+    except BaseException as exc:
+        route = plan.route if plan is not None else assess._route_name_or(route_dir)
+        if route is not None:
+            assess.record_failure(out_dir, route, run_id, started,
+                                  dt.datetime.now(dt.UTC),
+                                  f"{type(exc).__name__}: {exc}", plan)
+        raise
+
+
+def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seeds=None,
+        runner="process", dask_address=None, workers=None, run_id=None, report=True,
+        use_cache=True) -> str:
+    """Run the flow with the chosen task runner (the CLI's ``run``)."""
+    f = assess_route.with_options(task_runner=make_task_runner(runner, dask_address, workers))
+    return f(route_dir=str(route_dir), out_dir=str(out_dir), strategies=list(strategies),
+             years=list(years) if years else None, seeds=seeds, run_id=run_id, report=report,
+             use_cache=use_cache)
+
+
+def deployments_for(route_dirs: Sequence[str], out_dir: str = "out"):
+    """One deployment of ``assess-route`` per route, scheduled by its ``[schedule]`` cron."""
+    deps = []
+    for rd in route_dirs:
+        cfg = load_route(rd)
+        deps.append(assess_route.to_deployment(
+            name=cfg.name, schedule=Cron(cfg.schedule_cron, timezone=cfg.schedule_timezone),
+            parameters={"route_dir": str(cfg.route_dir), "out_dir": str(out_dir)},
+            description=f"Nightly assessment of {cfg.title}", tags=["trackwear", cfg.name]))
+    return deps
+
+
+def serve(route_dirs: Sequence[str], out_dir: str = "out", register_only: bool = False):
+    """Create one scheduled deployment per route on the Prefect server and serve them.
+
+    Needs a Prefect server (``prefect server start``; set PREFECT_API_URL): the temporary
+    server that a bare flow run starts cannot schedule. ``register_only`` applies the
+    deployments and returns their ids without serving.
+    """
+    deps = deployments_for(route_dirs, out_dir)
+    if register_only:
+        return [d.apply() for d in deps]
+    from prefect import serve as prefect_serve
+
+    prefect_serve(*deps)
+    return []

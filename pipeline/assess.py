@@ -1,0 +1,576 @@
+"""The assessment of one route, as plain stages over files and frames (no Prefect here).
+
+    route.toml -> timetable patterns and passes -> SUMO trajectories
+               -> vehicle simulation per (pattern, strategy, seed) on the route's fixed road
+               -> per segment, per wheel load statistics -> damage per segment, strategy, horizon
+               -> comfort and spectra per pattern and strategy
+
+:func:`assess` runs them in order with any ``map``-like executor; ``flows/`` wraps the same
+stages in Prefect tasks.
+
+Conventions (each is documented where it is computed):
+
+* The road of a route is fixed: generated from ``[road].seed`` with each segment's ISO 8608 class
+  (or read from ``[road].profile_csv``), so every pass of the same train meets the same spots.
+* Per-segment wheel loads are rms over *distance* (samples weighted by the distance travelled),
+  so a train standing at a stop does not dilute the rms of the segment it stands on.
+* Damage: every axle of every pass is a load repetition. For each segment, each axle and each
+  service pattern a load block (passes, sigma_v) is formed with eq 7, P_s = the axle's static
+  load and P_d = the sum of its two wheels' rms dynamic loads (the paper's Table 9 convention,
+  section 5.3), and the blocks are accumulated by strain hardening (equivalent passes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from models import comfort as comfort_model
+from models import pavement
+from models import road as road_model
+from models.control import STRATEGIES, strategy_code
+from pipeline.config import RouteConfig, Segment
+
+ROAD_LEAD_M = 60.0
+"""Road generated before chainage 0 [m]: the train's rear wheels start ~30 m behind its front."""
+
+ROAD_TAIL_M = 60.0
+"""Road generated after the last segment [m]."""
+
+CROSSFADE_M = 5.0
+"""Length over which the roughness scale changes between segments of different class [m]."""
+
+SPECTRUM_BAND_HZ = (0.45, 22.4)
+"""1/3-octave bands of the spectra dataset (0.5 to 20 Hz centres), covering the paper's Fig. 17."""
+
+EXPOSURE_S = 8 * 3600.0
+"""Exposure time of eVDV (eq 2) [s]: 8 h, the paper's."""
+
+
+# --- road ----------------------------------------------------------------------------------
+
+def route_road(cfg: RouteConfig, track_m: float = 2.65):
+    """Left and right wheel-track profiles of the route, fixed by its seed (or measured).
+
+    Generated: one two-track profile with unit G_d(n0) from ``[road].seed``, scaled per segment
+    by sqrt(G_d(n0) of its ISO 8608 class) with a linear cross-fade of :data:`CROSSFADE_M` at
+    class changes. Chainage runs from -:data:`ROAD_LEAD_M` to the route end +
+    :data:`ROAD_TAIL_M`; the lead and tail use the first and last segment's class.
+
+    Measured: ``profile_csv`` with columns chainage_m, left_m, right_m [m].
+    """
+    if cfg.profile_csv is not None:
+        return read_profile_csv(cfg.profile_csv)
+    length = cfg.length_m + ROAD_LEAD_M + ROAD_TAIL_M
+    left, right = road_model.two_tracks(length, cfg.road_dx_m, "A", seed=cfg.road_seed,
+                                        track_m=track_m, gd0=1.0)
+    x = left.chainage - ROAD_LEAD_M
+    scale = roughness_scale(x, cfg.segments)
+    mk = road_model.RoadProfile
+    return (mk(chainage=x, elevation=left.elevation * scale, road_class=None, seed=cfg.road_seed,
+               n_min=left.n_min, n_max=left.n_max),
+            mk(chainage=x, elevation=right.elevation * scale, road_class=None, seed=cfg.road_seed,
+               n_min=left.n_min, n_max=left.n_max))
+
+
+def roughness_scale(x: np.ndarray, segments: Sequence[Segment]) -> np.ndarray:
+    """sqrt(G_d(n0)) of each chainage's segment class [m^1.5], cross-faded at class changes."""
+    edges = [s.chainage_start_m for s in segments] + [segments[-1].chainage_end_m]
+    amp = np.array([math.sqrt(road_model.ISO8608_GD0[s.road_class]) for s in segments])
+    # piecewise-constant with linear ramps of CROSSFADE_M centred on each boundary
+    xp, fp = [x[0] - 1.0], [amp[0]]
+    for i in range(1, len(segments)):
+        b = edges[i]
+        xp += [b - CROSSFADE_M / 2, b + CROSSFADE_M / 2]
+        fp += [amp[i - 1], amp[i]]
+    xp.append(x[-1] + 1.0)
+    fp.append(amp[-1])
+    return np.interp(x, xp, fp)
+
+
+def read_profile_csv(path):
+    """A measured two-track profile: CSV with columns chainage_m, left_m, right_m [m]."""
+    df = pd.read_csv(path)
+    need = ["chainage_m", "left_m", "right_m"]
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}; required {need}, "
+                         f"found {list(df.columns)}")
+    for c in need:
+        bad = ~np.isfinite(pd.to_numeric(df[c], errors="coerce").to_numpy())
+        if bad.any():
+            row = int(np.argmax(bad)) + 2  # header is line 1
+            raise ValueError(f"{path}: line {row}: field '{c}' is {df[c].iloc[row - 2]!r}; "
+                             "expected a number [m]")
+    left = road_model.RoadProfile.from_arrays(df["chainage_m"], df["left_m"])
+    right = road_model.RoadProfile.from_arrays(df["chainage_m"], df["right_m"])
+    return left, right
+
+
+# --- per-segment wheel loads -----------------------------------------------------------------
+
+def segment_wheel_loads(wheel_chainage: np.ndarray, tyre_force_dynamic: np.ndarray,
+                        wheel_names: Sequence[str], static_wheel_load: np.ndarray,
+                        segments: Sequence[Segment]) -> pd.DataFrame:
+    """Rms and max dynamic tyre force of each wheel over each segment.
+
+    Parameters
+    ----------
+    wheel_chainage : ndarray, wheels x samples
+        Chainage of each wheel's contact point [m], non-decreasing in time.
+    tyre_force_dynamic : ndarray, wheels x samples
+        Dynamic tyre force [N].
+    wheel_names : sequence of str
+    static_wheel_load : ndarray
+        Static load per wheel [N].
+    segments : sequence of Segment
+
+    Returns
+    -------
+    DataFrame
+        segment_id, wheel, static_load_kn, rms_dynamic_load_kn, max_dynamic_load_kn, dlc.
+        Segments a wheel did not cover are left out.
+
+    Notes
+    -----
+    The rms is over distance: sample i weighs the distance the wheel moves in that sample, so
+    standing time does not count and each metre of road counts once per pass.
+    """
+    wc = np.asarray(wheel_chainage, dtype=float)
+    f = np.asarray(tyre_force_dynamic, dtype=float)
+    if wc.shape != f.shape or wc.shape[0] != len(wheel_names):
+        raise ValueError(f"wheel_chainage {wc.shape} and tyre_force_dynamic {f.shape} must both "
+                         f"be wheels ({len(wheel_names)}) x samples")
+    ds = np.diff(wc, axis=1, append=wc[:, -1:])
+    ds = np.clip(ds, 0.0, None)
+    rows = []
+    for w, name in enumerate(wheel_names):
+        for s in segments:
+            sel = (wc[w] >= s.chainage_start_m) & (wc[w] < s.chainage_end_m)
+            dist = ds[w, sel].sum()
+            if dist <= 0.5 * s.length_m:
+                continue  # the wheel did not run over most of this segment
+            rms = math.sqrt(float(np.sum(f[w, sel] ** 2 * ds[w, sel]) / dist))
+            mx = float(np.max(f[w, sel][ds[w, sel] > 0])) if np.any(ds[w, sel] > 0) else 0.0
+            static = float(static_wheel_load[w])
+            rows.append((s.id, name, static / 1e3, rms / 1e3, mx / 1e3, rms / static))
+    return pd.DataFrame(rows, columns=["segment_id", "wheel", "static_load_kn",
+                                       "rms_dynamic_load_kn", "max_dynamic_load_kn", "dlc"])
+
+
+# --- comfort and spectra ----------------------------------------------------------------------
+
+def comfort_rows(floor_acceleration: np.ndarray, fs_hz: float, point_names: Sequence[str],
+                 exposure_s: float = EXPOSURE_S) -> pd.DataFrame:
+    """Comfort measures per floor point (models.comfort.comfort_summary, Wk, 0.45-14 Hz)."""
+    rows = []
+    for p, name in enumerate(point_names):
+        cs = comfort_model.comfort_summary(np.asarray(floor_acceleration[p]), fs_hz, "Wk",
+                                           exposure_s=exposure_s, band=(0.45, 14.0))
+        rows.append((name, cs.a_w, cs.evdv, cs.vdv, cs.crest_factor, cs.l_aw_db,
+                     "; ".join(cs.reactions)))
+    return pd.DataFrame(rows, columns=["point", "a_w_m_s2", "evdv", "vdv", "crest_factor",
+                                       "l_aw_db", "reaction"])
+
+
+def spectra_rows(floor_acceleration: np.ndarray, fs_hz: float,
+                 point_names: Sequence[str]) -> pd.DataFrame:
+    """Unweighted 1/3-octave band rms of the floor acceleration per point (paper Fig. 17)."""
+    centres, _, _ = comfort_model.third_octave_bands(*SPECTRUM_BAND_HZ)
+    rms = comfort_model.band_rms(np.asarray(floor_acceleration), fs_hz, centres)
+    rows = []
+    for p, name in enumerate(point_names):
+        for c, v in zip(centres, rms[p]):
+            rows.append((name, float(c), float(v)))
+    return pd.DataFrame(rows, columns=["point", "band_center_hz", "band_rms_m_s2"])
+
+
+# --- damage ------------------------------------------------------------------------------------
+
+def axle_of(wheel: str) -> str:
+    """'car1.axle2.left' -> 'car1.axle2'."""
+    return wheel.rsplit(".", 1)[0]
+
+
+def segment_model(seg: Segment, base: pavement.PavementModel | None = None):
+    """The pavement coefficients of a segment: the paper's regression with its h, r and B."""
+    base = base or pavement.PavementModel.from_paper()
+    return dataclasses.replace(base, h_m=seg.slab_thickness_m, r_m=seg.stiffness_radius_m,
+                               b=seg.b, cbr_class=seg.cbr_class)
+
+
+def damage_frame(segments: Sequence[Segment], wheel_loads: pd.DataFrame,
+                 pattern_passes: pd.DataFrame, strategies: Sequence[str],
+                 base_model: pavement.PavementModel | None = None) -> pd.DataFrame:
+    """Permanent deformation per segment, strategy and horizon.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+    wheel_loads : DataFrame
+        Rows of :func:`segment_wheel_loads` with ``pattern``, ``strategy`` and ``seed`` columns.
+    pattern_passes : DataFrame
+        pattern, horizon_years, passes: train passes of each pattern within each horizon.
+    strategies : sequence of str
+        In output order; "passive" is the reference of ``reduction_vs_passive_pct``.
+
+    Returns
+    -------
+    DataFrame with the columns of the ``damage`` dataset.
+
+    Notes
+    -----
+    For each (segment, strategy) and each (pattern, axle), P_d is the mean over seeds of the
+    sum of the axle's two wheels' rms dynamic loads and P_s its static load [kN]; sigma_v by
+    eq 7 with the segment's h and r; the blocks (passes of the pattern, sigma_v) of all axles and
+    patterns are accumulated by strain hardening (``models.pavement.accumulate_deformation_mm``).
+    The ``static_load_kn``, ``dynamic_load_kn`` and ``sigma_v_kpa`` columns are those of the
+    governing block (highest stress); ``passes`` are train passes; ``valid`` is False when any
+    block or the result is outside the deformation law's calibrated range.
+    """
+    wl = wheel_loads.copy()
+    wl["axle"] = wl["wheel"].map(axle_of)
+    per_wheel = (wl.groupby(["strategy", "segment_id", "pattern", "wheel", "axle"], sort=False)
+                 [["static_load_kn", "rms_dynamic_load_kn"]].mean().reset_index())
+    per_axle = (per_wheel.groupby(["strategy", "segment_id", "pattern", "axle"], sort=False)
+                [["static_load_kn", "rms_dynamic_load_kn"]].sum().reset_index())
+    horizons = sorted(pattern_passes["horizon_years"].unique())
+    pp = pattern_passes.set_index(["pattern", "horizon_years"])["passes"]
+    total = pattern_passes.groupby("horizon_years")["passes"].sum()
+    rows = []
+    for seg in segments:
+        model = segment_model(seg, base_model)
+        for strat in strategies:
+            sub = per_axle[(per_axle.segment_id == seg.id) & (per_axle.strategy == strat)]
+            if sub.empty:
+                continue
+            stress = pavement.axle_stress_kpa(
+                (sub.static_load_kn + sub.rms_dynamic_load_kn).to_numpy(), model)
+            gov = int(np.argmax(stress))
+            for h in horizons:
+                blocks = [(float(pp.get((pat, h), 0.0)), float(s))
+                          for pat, s in zip(sub.pattern, stress)]
+                res = pavement.accumulate_deformation_mm(blocks, model)
+                rows.append((strat, seg.id, seg.chainage_start_m, seg.chainage_end_m, int(h),
+                             int(round(total[h])), float(sub.static_load_kn.iloc[gov]),
+                             float(sub.rms_dynamic_load_kn.iloc[gov]), float(stress[gov]),
+                             res.delta_p_mm, bool(res.valid)))
+    df = pd.DataFrame(rows, columns=["strategy", "segment_id", "chainage_start_m",
+                                     "chainage_end_m", "horizon_years", "passes",
+                                     "static_load_kn", "dynamic_load_kn", "sigma_v_kpa",
+                                     "delta_p_mm", "valid"])
+    ref = df[df.strategy == "passive"].set_index(["segment_id", "horizon_years"])["delta_p_mm"]
+    key = list(zip(df.segment_id, df.horizon_years))
+    base = np.array([ref.get(k, np.nan) for k in key])
+    df["reduction_vs_passive_pct"] = 100.0 * (1.0 - df["delta_p_mm"].to_numpy() / base)
+    return df[["strategy", "segment_id", "chainage_start_m", "chainage_end_m", "horizon_years",
+               "passes", "static_load_kn", "dynamic_load_kn", "sigma_v_kpa", "delta_p_mm",
+               "reduction_vs_passive_pct", "valid"]]
+
+
+def check_strategies(strategies: Iterable[str]) -> tuple[str, ...]:
+    """Validate strategy names (order kept, duplicates dropped); passive is always included."""
+    out = []
+    for s in strategies:
+        strategy_code(s)
+        key = s.strip().lower()
+        if key not in out:
+            out.append(key)
+    if "passive" not in out:
+        out.insert(0, "passive")
+    return tuple(out)
+
+
+# --- orchestration stages ------------------------------------------------------------------
+
+PACKAGE_VERSION = None
+
+
+def package_version() -> str:
+    """Installed trackwear version (part of every cache key and run record)."""
+    global PACKAGE_VERSION
+    if PACKAGE_VERSION is None:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            PACKAGE_VERSION = version("trackwear")
+        except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+            PACKAGE_VERSION = "0+unknown"
+    return PACKAGE_VERSION
+
+
+def trip_seed(route: str, pattern: str, trip: int) -> int:
+    """Deterministic seed of sample trip ``trip`` of a pattern (stable across runs and hosts)."""
+    import hashlib
+
+    h = hashlib.sha256(f"{route}|{pattern}|{trip}".encode()).digest()
+    return int.from_bytes(h[:4], "little") % (2**31 - 1)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a run of one route will compute: its patterns, passes and jobs."""
+
+    route_dir: str
+    route: str
+    strategies: tuple[str, ...]
+    years: tuple[int, ...]
+    seeds: int
+    patterns: pd.DataFrame          # one row per service pattern
+    pattern_passes: pd.DataFrame    # pattern, horizon_years, passes
+    traffic_jobs: tuple[dict, ...]  # pattern, day_type, band, vehicles_per_hour, dwell_s, trip, seed
+    input_hashes: dict
+    parameters: dict
+
+
+def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[int] | None = None,
+            seeds: int | None = None) -> Plan:
+    """Read and check the route, its timetable and its passes; list the simulation jobs.
+
+    Parameters
+    ----------
+    route_dir : path
+        Folder with ``route.toml``.
+    strategies : sequence of str
+        Damper strategies (passive is always added as the reference).
+    years : sequence of int, optional
+        Horizons [years]; default the route's ``timetable.horizons_years``.
+    seeds : int, optional
+        Sample trips per pattern; default the route's ``sumo.sample_trips``.
+    """
+    from pipeline import timetable
+    from pipeline.config import load_route
+
+    cfg = load_route(route_dir)
+    strategies = check_strategies(strategies)
+    years = tuple(int(y) for y in (years or cfg.horizons_years))
+    if any(y < 1 for y in years):
+        raise ValueError(f"years must be whole years >= 1, got {years!r}")
+    seeds = int(cfg.sumo.get("sample_trips", 1) if seeds is None else seeds)
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds!r}")
+    feed = timetable.read_feed(cfg.gtfs)
+    day_types = {d.name: list(d.weekdays) for d in cfg.day_types}
+    bands = {b.name: (b.start_s, b.end_s) for b in cfg.time_bands}
+    patterns = timetable.service_patterns(feed, cfg.route_id, cfg.direction_id, cfg.start_date,
+                                          day_types, bands)
+    dwells = timetable.pattern_dwells(feed, cfg.route_id, cfg.direction_id, cfg.start_date,
+                                      day_types, bands)
+    passes = timetable.passes_by_horizon(feed, cfg.route_id, cfg.direction_id, cfg.start_date,
+                                         horizons_years=years, annual_growth=cfg.annual_growth,
+                                         day_types=day_types, time_bands=bands)
+    pattern_passes = passes[passes["pattern"] != "all"][["pattern", "horizon_years", "passes"]]
+    patterns = patterns[patterns["trips_per_year"] > 0].reset_index(drop=True)
+    jobs = []
+    for row in patterns.itertuples():
+        d = dwells[dwells["pattern"] == row.pattern]
+        dwell = {str(k): float(v) for k, v in zip(d["stop_id"], d["dwell_s"])}
+        vph = cfg.demand.get((row.day_type, row.band))
+        if vph is None:
+            raise ValueError(f"{cfg.path}: field 'sumo.demand': no entry for day_type "
+                             f"{row.day_type!r}, band {row.band!r} (pattern {row.pattern})")
+        for k in range(seeds):
+            jobs.append(dict(pattern=row.pattern, day_type=row.day_type, band=row.band,
+                             vehicles_per_hour=float(vph), dwell_s=dwell, trip=k,
+                             seed=trip_seed(cfg.name, row.pattern, k)))
+    annual = passes[(passes["pattern"] == "all") & (passes["horizon_years"] == 1)]
+    annual_passes = int(annual["passes"].iloc[0]) if len(annual) else int(
+        pattern_passes[pattern_passes.horizon_years == min(years)]["passes"].sum() / min(years))
+    base = pavement.PavementModel.from_paper()
+    parameters = {
+        "route": cfg.name, "route_title": cfg.title, "strategies": list(strategies),
+        "years": list(years), "seeds": seeds, "start_date": cfg.start_date.isoformat(),
+        "annual_growth": cfg.annual_growth, "annual_passes": annual_passes,
+        "deformation_exponent": base.n_exponent, "exposure_s": EXPOSURE_S,
+        "pavement": {k: v for k, v in dataclasses.asdict(base).items()
+                     if isinstance(v, (int, float, str, tuple, list)) or v is None},
+        "segments": [dataclasses.asdict(s) for s in cfg.segments],
+        "road_seed": cfg.road_seed, "road_dx_m": cfg.road_dx_m, "dt_s": VEHICLE_DT_S,
+        "vehicle": "models.train.TrainParams.from_paper()",
+        "package_version": package_version(),
+    }
+    return Plan(route_dir=str(cfg.route_dir), route=cfg.name, strategies=strategies,
+                years=years, seeds=seeds, patterns=patterns, pattern_passes=pattern_passes,
+                traffic_jobs=tuple(jobs), input_hashes=cfg.input_hashes(),
+                parameters=json.loads(json.dumps(parameters, default=str)))
+
+
+def run_traffic(route_dir, job: dict, cache_dir=None) -> pd.DataFrame:
+    """One SUMO sample trip of a pattern (its own process): the trajectories rows."""
+    from pipeline import traffic
+
+    df = traffic.simulate_trip(route_dir, job["pattern"], job["day_type"], job["band"],
+                               job["vehicles_per_hour"], job["dwell_s"], job["seed"],
+                               cache_dir=cache_dir)
+    out = pd.DataFrame({
+        "pattern": job["pattern"], "trip": int(job["trip"]),
+        "time_s": df["time_s"].to_numpy(float), "chainage_m": df["chainage_m"].to_numpy(float),
+        "speed_m_s": df["speed_m_s"].to_numpy(float),
+        "accel_m_s2": df["accel_m_s2"].to_numpy(float)})
+    return out
+
+
+VEHICLE_DT_S = 1e-3
+"""Integration step of the vehicle model [s] (1 kHz, the controller rate)."""
+
+OUTPUT_EVERY = 5
+"""Vehicle outputs are kept every 5th step (200 Hz): enough for comfort bands to 22 Hz."""
+
+
+def run_vehicle(route_dir, pattern: str, strategy: str, trip: int,
+                trajectory: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Simulate the train with one strategy over one sample trip; reduce to dataset rows.
+
+    Returns frames for the ``wheel_loads``, ``comfort`` and ``spectra`` datasets (with
+    pattern, strategy and seed columns; ``seed`` is the sample-trip number).
+    """
+    from models import train
+    from pipeline.config import load_route
+
+    cfg = load_route(route_dir)
+    left, right = route_road(cfg)
+    params = train.TrainParams.from_paper()
+    traj = train.Trajectory.from_frame(trajectory, VEHICLE_DT_S)
+    res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
+                         output_every=OUTPUT_EVERY)
+    fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
+    wl = segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
+                             res.static_wheel_load, cfg.segments)
+    cf = comfort_rows(res.floor_acceleration, fs, res.floor_point_names)
+    sp = spectra_rows(res.floor_acceleration, fs, res.floor_point_names)
+    tag = dict(pattern=pattern, strategy=strategy, seed=int(trip))
+    return {"wheel_loads": _front(wl, tag), "comfort": _front(cf, tag),
+            "spectra": _front(sp, {"pattern": pattern, "strategy": strategy, "seed": int(trip)})}
+
+
+def _front(df: pd.DataFrame, tag: dict) -> pd.DataFrame:
+    for i, (k, v) in enumerate(tag.items()):
+        df.insert(i, k, v)
+    return df
+
+
+def finish(plan: Plan, trajectories: Sequence[pd.DataFrame],
+           cases: Sequence[dict[str, pd.DataFrame]]) -> dict[str, pd.DataFrame]:
+    """Assemble the run's datasets from the stage results (pure; no I/O)."""
+    from pipeline.config import load_route
+
+    cfg = load_route(plan.route_dir)
+    traj = pd.concat(trajectories, ignore_index=True) if trajectories else pd.DataFrame()
+    wl = pd.concat([c["wheel_loads"] for c in cases], ignore_index=True)
+    cf = pd.concat([c["comfort"] for c in cases], ignore_index=True)
+    sp = pd.concat([c["spectra"] for c in cases], ignore_index=True)
+    sp = (sp.groupby(["pattern", "strategy", "point", "band_center_hz"], sort=False)
+          ["band_rms_m_s2"].apply(lambda v: float(np.sqrt(np.mean(np.square(v)))))
+          .reset_index())
+    dmg = damage_frame(cfg.segments, wl, plan.pattern_passes, plan.strategies)
+    order = {s: i for i, s in enumerate(plan.strategies)}
+    for df in (wl, cf, sp, dmg):
+        df.sort_values(by=[c for c in ("strategy", "pattern", "seed", "segment_id", "wheel",
+                                       "point", "band_center_hz", "horizon_years")
+                           if c in df.columns],
+                       key=lambda col: col.map(order) if col.name == "strategy" else col,
+                       inplace=True, kind="stable")
+        df.reset_index(drop=True, inplace=True)
+    return {"trajectories": traj.sort_values(["pattern", "trip", "time_s"], kind="stable")
+            .reset_index(drop=True), "wheel_loads": wl, "comfort": cf, "spectra": sp,
+            "damage": dmg}
+
+
+def new_run_id(now=None) -> str:
+    """A run id from the UTC time, e.g. 20261213T013000Z-3f2a (letters, digits, '-')."""
+    import datetime as _dt
+    import uuid
+
+    now = now or _dt.datetime.now(_dt.UTC)
+    return now.strftime("%Y%m%dT%H%M%SZ") + "-" + uuid.uuid4().hex[:4]
+
+
+def runs_row(plan_or_route, status: str, started_at, finished_at, error: str = "",
+             input_hashes: dict | None = None, parameters: dict | None = None) -> pd.DataFrame:
+    """The ``runs`` dataset row of a run."""
+    if isinstance(plan_or_route, Plan):
+        input_hashes = plan_or_route.input_hashes if input_hashes is None else input_hashes
+        parameters = plan_or_route.parameters if parameters is None else parameters
+    return pd.DataFrame({
+        "status": [status], "started_at": [pd.Timestamp(started_at)],
+        "finished_at": [pd.Timestamp(finished_at)], "package_version": [package_version()],
+        "input_hashes": [json.dumps(input_hashes or {}, sort_keys=True)],
+        "parameters": [json.dumps(parameters or {}, sort_keys=True)],
+        "error": [error]})
+
+
+def write_outputs(out_dir, plan: Plan, frames: dict[str, pd.DataFrame], run_id: str,
+                  started_at, finished_at) -> None:
+    """Write all datasets of a succeeded run atomically, the runs row last."""
+    from pipeline import datasets
+
+    datasets.write_run(out_dir, plan.route, run_id, frames)
+    datasets.write_run(out_dir, plan.route, run_id,
+                       {"runs": runs_row(plan, "succeeded", started_at, finished_at)})
+
+
+def record_failure(out_dir, route: str, run_id: str, started_at, finished_at, error: str,
+                   plan: Plan | None = None) -> None:
+    """Write only the ``runs`` row of a failed run (no other partition is touched)."""
+    from pipeline import datasets
+
+    row = runs_row(plan if plan is not None else route, "failed", started_at, finished_at,
+                   error=error)
+    datasets.write_run(out_dir, route, run_id, {"runs": row})
+
+
+def assess(route_dir, out_dir, strategies: Sequence[str] = STRATEGIES,
+           years: Sequence[int] | None = None, seeds: int | None = None,
+           run_id: str | None = None, map_fn: Callable = map, cache_dir=None,
+           progress: Callable[[str, int, int], None] | None = None) -> tuple[str, Plan]:
+    """Assess a route end to end without Prefect; returns (run_id, plan).
+
+    ``map_fn(f, *iterables)`` runs the simulation jobs (builtin ``map``, or an executor's map).
+    A failure records a ``failed`` runs row and re-raises; no dataset partition is written.
+    """
+    import datetime as _dt
+    import functools
+
+    from pipeline import datasets
+
+    started = _dt.datetime.now(_dt.UTC)
+    run_id = datasets.check_name("run_id", run_id or new_run_id(started))
+    plan = None
+    try:
+        plan = prepare(route_dir, strategies, years, seeds)
+        jobs = plan.traffic_jobs
+        trajs = list(map_fn(functools.partial(run_traffic, plan.route_dir, cache_dir=cache_dir),
+                            jobs))
+        if progress:
+            progress("traffic", len(trajs), len(jobs))
+        cases_in = [(j["pattern"], s, j["trip"], t) for j, t in zip(jobs, trajs)
+                    for s in plan.strategies]
+        cases = list(map_fn(functools.partial(run_vehicle, plan.route_dir),
+                            *zip(*cases_in)))
+        if progress:
+            progress("vehicle", len(cases), len(cases_in))
+        frames = finish(plan, trajs, cases)
+        write_outputs(out_dir, plan, frames, run_id, started,
+                      _dt.datetime.now(_dt.UTC))
+        return run_id, plan
+    except BaseException as exc:
+        route = plan.route if plan is not None else _route_name_or(route_dir)
+        if route is not None:
+            record_failure(out_dir, route, run_id, started, _dt.datetime.now(_dt.UTC),
+                           f"{type(exc).__name__}: {exc}", plan)
+        raise
+
+
+def _route_name_or(route_dir) -> str | None:
+    try:
+        from pipeline.config import load_route
+
+        return load_route(route_dir).name
+    except Exception:
+        return None

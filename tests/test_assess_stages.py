@@ -1,0 +1,111 @@
+"""Plain pipeline stages on small frames (issue 6): config, road, wheel loads, damage, writer."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from models import pavement
+from pipeline import assess, datasets
+from pipeline.config import ConfigError, Segment, load_route
+
+from .conftest import DEMO
+
+SEGS = (Segment("S1", 0.0, 100.0, 0.52, 0.5, 0.01, "80", "B"),
+        Segment("S2", 100.0, 200.0, 0.52, 0.5, 0.017, "45", "D"))
+
+
+def test_roughness_scale_steps_between_classes():
+    x = np.linspace(-10, 210, 2201)
+    s = assess.roughness_scale(x, SEGS)
+    assert s[x < 90] == pytest.approx(np.sqrt(64e-6))
+    assert s[x > 110] == pytest.approx(np.sqrt(1024e-6))
+    assert np.all(np.diff(s) >= 0)
+
+
+def test_segment_wheel_loads_rms_over_distance():
+    t = np.arange(0, 40, 0.01)
+    # the wheel runs 0-50 m in 5 s, stands 20 s at 50 m (a stop), then runs 50-200 m in 15 s
+    x = np.interp(t, [0, 5, 25, 40], [0, 50, 50, 200])
+    f = np.where(x < 100, 1000.0, 3000.0) * np.sign(np.sin(2 * np.pi * t))
+    f[(t > 5.01) & (t < 24.99)] = 9e4  # standing: must not count
+    wl = assess.segment_wheel_loads(x[None, :], f[None, :], ["car1.axle1.left"],
+                                    np.array([60e3]), SEGS)
+    assert list(wl.segment_id) == ["S1", "S2"]
+    assert wl.rms_dynamic_load_kn.to_numpy() == pytest.approx([1.0, 3.0], rel=0.02)
+    assert wl.dlc.iloc[0] == pytest.approx(1.0 / 60.0, rel=0.02)
+
+
+def _wheel_loads(rms_scale):
+    rows = []
+    for strat, k in (("passive", 1.0), ("sh", rms_scale)):
+        for seg in ("S1", "S2"):
+            for axle in ("car1.axle1", "car1.axle2"):
+                for side in ("left", "right"):
+                    rows.append(dict(pattern="weekday.day", strategy=strat, seed=0,
+                                     segment_id=seg, wheel=f"{axle}.{side}", static_load_kn=49.4,
+                                     rms_dynamic_load_kn=2.5 * k, max_dynamic_load_kn=8.0,
+                                     dlc=2.5 * k / 49.4))
+    return pd.DataFrame(rows)
+
+
+PASSES = pd.DataFrame({"pattern": ["weekday.day"] * 2, "horizon_years": [1, 10],
+                       "passes": [105120, 1051200]})
+
+
+def test_damage_matches_eq8_for_one_axle_level():
+    dmg = assess.damage_frame(SEGS, _wheel_loads(0.8), PASSES, ["passive", "sh"])
+    row = dmg[(dmg.strategy == "passive") & (dmg.segment_id == "S1") & (dmg.horizon_years == 1)]
+    model = assess.segment_model(SEGS[0])
+    # two identical axles: two blocks of N passes at one stress = one block of 2N (strain hardening)
+    expected = pavement.deformation_from_load_mm(2 * 105120, 98.8, 5.0, model)
+    assert row.delta_p_mm.iloc[0] == pytest.approx(expected, rel=1e-9)
+    assert row.sigma_v_kpa.iloc[0] == pytest.approx(pavement.axle_stress_kpa(103.8, model))
+
+
+def test_damage_decreases_with_dynamic_load_and_reduction_column():
+    dmg = assess.damage_frame(SEGS, _wheel_loads(0.8), PASSES, ["passive", "sh"])
+    p = dmg[dmg.strategy == "passive"].set_index(["segment_id", "horizon_years"]).delta_p_mm
+    s = dmg[dmg.strategy == "sh"].set_index(["segment_id", "horizon_years"]).delta_p_mm
+    assert (s < p).all()
+    red = dmg[dmg.strategy == "sh"].reduction_vs_passive_pct.to_numpy()
+    np.testing.assert_allclose(red, 100 * (1 - s.to_numpy() / p.to_numpy()))
+    assert (dmg[dmg.strategy == "passive"].reduction_vs_passive_pct == 0).all()
+    # the weaker subgrade (B = 0.017) ruts more under the same load
+    assert p.loc[("S2", 10)] > p.loc[("S1", 10)]
+
+
+def test_writer_is_atomic_and_validates(tmp_path):
+    bad = pd.DataFrame({"strategy": ["passive"]})
+    with pytest.raises(ValueError, match="missing"):
+        datasets.write_run(tmp_path, "demo", "r1", {"damage": bad})
+    assert not (tmp_path / "datasets").exists()
+    with pytest.raises(ValueError, match="route must be"):
+        datasets.write_run(tmp_path, "../evil", "r1", {})
+    with pytest.raises(ValueError, match="run_id must be"):
+        datasets.write_run(tmp_path, "demo", "a/b", {})
+
+
+def test_config_errors_name_file_and_field(tmp_path):
+    route = tmp_path / "r"
+    shutil.copytree(DEMO, route)
+    toml = route / "route.toml"
+    text = toml.read_text()
+    toml.write_text(text.replace('cbr_class = "45"', 'cbr_class = "55"', 1))
+    with pytest.raises(ConfigError, match=r"route\.toml: field 'segments\[2\]\.cbr_class'.*80, 45"):
+        load_route(route)
+    toml.write_text(text.replace('road_class = "C"', 'road_class = "Q"', 1))
+    with pytest.raises(ConfigError, match=r"segments\[2\]\.road_class.*A, B, C"):
+        load_route(route)
+    toml.write_text(text.replace('name = "demo"', 'name = "../x"', 1))
+    with pytest.raises(ConfigError, match=r"route\.name"):
+        load_route(route)
+    toml.write_text(text.replace("chainage_start_m = 700", "chainage_start_m = 650", 1))
+    with pytest.raises(ConfigError, match=r"segments\[1\]\.chainage_start_m"):
+        load_route(route)
+    toml.write_text("[route\nname=")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_route(route)
