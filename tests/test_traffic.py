@@ -1,0 +1,354 @@
+"""Tests of pipeline.traffic: the demo network, the train's SUMO trajectories, config errors.
+
+The SUMO runs are shared by a module fixture: two service patterns (weekday am_peak and
+midday) x two seeded trips, two worker processes at a time, about 5 s on two cores.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import traffic
+from pipeline.traffic import TrafficConfigError
+
+DEMO = Path(__file__).resolve().parents[1] / "data" / "routes" / "demo"
+NOMINAL_STOPS = {"ST01": 150, "ST02": 900, "ST03": 1600, "ST04": 2350, "ST05": 3100, "ST06": 3900}
+# Distinct dwell per stop so a mix-up shows; 22.25 s is not a multiple of the 0.5 s step.
+DWELL = {"ST01": 20.0, "ST02": 35.0, "ST03": 22.25, "ST04": 30.0, "ST05": 15.0, "ST06": 40.0}
+PEAK = {"pattern": "weekday_am_peak", "day_type": "weekday", "band": "am_peak", "dwell_s": DWELL}
+OFFPEAK = {"pattern": "weekday_midday", "day_type": "weekday", "band": "midday", "dwell_s": DWELL}
+BASE_SEED = 11
+K = 2
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("sumo-cache")
+
+
+@pytest.fixture(scope="module")
+def cfg() -> traffic.SumoConfig:
+    return traffic.load_sumo_config(DEMO)
+
+
+@pytest.fixture(scope="module")
+def geometry(cache) -> traffic.RouteGeometry:
+    return traffic.route_geometry(DEMO, cache)
+
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("trajectories")
+
+
+@pytest.fixture(scope="module")
+def runs(cache, out_dir) -> pd.DataFrame:
+    return traffic.simulate_patterns(DEMO, [PEAK, OFFPEAK], sample_trips=K, base_seed=BASE_SEED,
+                                     out_dir=out_dir, processes=2, cache_dir=cache)
+
+
+def trips(runs: pd.DataFrame):
+    for (pattern, trip), df in runs.groupby(["pattern", "trip"], sort=True):
+        yield pattern, trip, df.reset_index(drop=True)
+
+
+# --- network -----------------------------------------------------------------------------
+
+
+def test_network_is_the_specified_demo_route(cfg, geometry):
+    # Straight arterial from x = 0 to x = 4200 m: lanes plus junction lanes add up exactly.
+    assert geometry.length_m == pytest.approx(4200.0, abs=0.01)
+    assert geometry.route_edges == cfg.route_edges == ("EB0", "EB1", "EB2", "EB3", "EB4", "EB5")
+    starts = [geometry.edge_start_m[e] for e in cfg.route_edges]
+    assert starts[0] == 0.0 and np.all(np.diff(starts) > 0)
+    # Five signalised junctions between the six edges, one stop on each edge.
+    assert sum(e.startswith(":J") for e in geometry.edge_start_m) == 5
+    assert list(geometry.stops) == list(NOMINAL_STOPS)
+    for stop_id, chainage in NOMINAL_STOPS.items():
+        assert geometry.stops[stop_id].chainage_m == pytest.approx(chainage, abs=0.01)
+        assert geometry.stops[stop_id].end_m - geometry.stops[stop_id].start_m >= cfg.train.length_m
+
+
+def test_stop_chainages_helper(cache):
+    got = traffic.stop_chainages(DEMO, cache)
+    assert list(got) == list(NOMINAL_STOPS)
+    assert got == pytest.approx({k: float(v) for k, v in NOMINAL_STOPS.items()}, abs=0.01)
+
+
+def test_network_build_is_cached_by_input_hash(cache, tmp_path):
+    net = traffic.build_network(DEMO, cache)
+    mtime = net.stat().st_mtime_ns
+    assert traffic.build_network(DEMO, cache) == net and net.stat().st_mtime_ns == mtime
+    assert not list(cache.glob("*.tmp*"))
+    # A changed input builds a different file.
+    route = copy_route(tmp_path)
+    edg = route / "sumo" / "demo.edg.xml"
+    edg.write_text(edg.read_text().replace('speed="13.89"', 'speed="11.11"'))
+    assert traffic.build_network(route, cache) != net
+
+
+# --- trajectories --------------------------------------------------------------------------
+
+
+def test_result_layout(runs):
+    assert list(runs.columns) == ["pattern", "day_type", "band", "trip", "seed",
+                                  "vehicles_per_hour", *traffic.TRAJECTORY_COLUMNS]
+    assert set(runs["pattern"]) == {PEAK["pattern"], OFFPEAK["pattern"]}
+    for _, trip, df in trips(runs):
+        assert df["seed"].iloc[0] == BASE_SEED + trip
+        assert df["time_s"].iloc[0] == 0.0
+        np.testing.assert_allclose(np.diff(df["time_s"]), 0.5)  # step_length_s
+    assert runs.loc[runs["band"] == "am_peak", "vehicles_per_hour"].eq(1400).all()
+    assert runs.loc[runs["band"] == "midday", "vehicles_per_hour"].eq(700).all()
+
+
+def test_chainage_never_decreases_and_spans_the_route(runs, geometry, cfg):
+    for _, _, df in trips(runs):
+        x = df["chainage_m"].to_numpy()
+        assert np.all(np.diff(x) >= 0.0)
+        # Enters with its rear at the route start (front at its length, plus SUMO's 0.1 m).
+        assert x[0] == pytest.approx(cfg.train.length_m, abs=0.2)
+        # Last sample is within one step of the end; the next step leaves the network.
+        assert geometry.length_m - x[-1] <= cfg.train.max_speed_m_s * 0.5 + 1e-6
+
+
+def test_chainage_agrees_with_the_edge_reported(runs, geometry):
+    # The odometer-based chainage and the network's edge offsets are independent: they must
+    # put every sample inside the edge (or junction lane) SUMO says the train is on.
+    ends = dict(zip(geometry.edge_start_m, list(geometry.edge_start_m.values())[1:] + [geometry.length_m]))
+    for _, _, df in trips(runs):
+        start = df["edge"].map(geometry.edge_start_m)
+        end = df["edge"].map(ends)
+        assert start.notna().all(), set(df["edge"]) - set(geometry.edge_start_m)
+        assert (df["chainage_m"] >= start - 1e-6).all() and (df["chainage_m"] <= end + 1e-6).all()
+
+
+def test_speed_within_zero_and_top_speed(runs):
+    assert runs["speed_m_s"].min() >= 0.0
+    assert runs["speed_m_s"].max() <= 70.0 / 3.6 + 1e-9
+    # The arterial is signed 70 km/h, so the train does reach its top speed.
+    assert runs["speed_m_s"].max() == pytest.approx(19.44, abs=0.01)
+
+
+def test_acceleration_within_vehicle_limits(runs, cfg):
+    tr = cfg.train
+    a = runs["accel_m_s2"]
+    assert a.max() <= tr.accel_m_s2 + 1e-9
+    assert a.min() >= -tr.emergency_decel_m_s2 - 1e-9
+    # Braking harder than service braking is rare (cars cutting in); red lights and stops
+    # are braked for with service braking (--tls.yellow.min-decel, see TrainVehicleType).
+    assert (a < -tr.decel_m_s2 - 1e-6).mean() < 0.02
+    for _, _, df in trips(runs):
+        # Oracle: SUMO's acceleration is the speed change over the last step.
+        v = df["speed_m_s"].to_numpy()
+        np.testing.assert_allclose(np.diff(v) / 0.5, df["accel_m_s2"].to_numpy()[1:], atol=1e-9)
+
+
+def test_train_stands_at_each_stop_for_its_dwell(runs, geometry):
+    for pattern, trip, df in trips(runs):
+        visited = [s for s in dict.fromkeys(df["stop_id"]) if s]
+        assert visited == list(DWELL), (pattern, trip)
+        for stop_id, dwell in DWELL.items():
+            at = df[df["stop_id"] == stop_id]
+            # Consecutive samples, standing time = dwell rounded up to the 0.5 s step.
+            assert np.all(np.diff(at.index) == 1)
+            assert len(at) * 0.5 == pytest.approx(np.ceil(dwell / 0.5) * 0.5), (pattern, trip, stop_id)
+            # Standing still, front at the platform's far end (SUMO's stopping point).
+            assert at["chainage_m"].max() - at["chainage_m"].min() < 1e-9
+            stop = geometry.stops[stop_id]
+            assert at["chainage_m"].iloc[0] == pytest.approx(stop.end_m, abs=0.01)
+            # The first sample carries the speed of the step that ended at the stopping point
+            # (below one step of service braking), then the train stands at exactly 0 m/s.
+            assert at["speed_m_s"].iloc[0] <= 1.2 * 0.5 + 1e-9
+            assert (at["speed_m_s"].iloc[1:] == 0.0).all()
+
+
+def test_peak_traffic_slows_the_train(runs):
+    mean_speed = runs.groupby(["pattern", "trip"])["speed_m_s"].mean().unstack("pattern")
+    peak, offpeak = mean_speed[PEAK["pattern"]], mean_speed[OFFPEAK["pattern"]]
+    # Same seeds in both patterns (same departure offsets): the difference is the traffic.
+    assert peak.mean() < offpeak.mean()
+    assert (peak < offpeak).all()
+
+
+def test_same_seed_same_trajectory_different_seed_different(runs, cache):
+    first = runs[(runs["pattern"] == PEAK["pattern"]) & (runs["trip"] == 0)]
+    first = first[list(traffic.TRAJECTORY_COLUMNS)].reset_index(drop=True)
+    again = traffic.simulate_trip(DEMO, PEAK["pattern"], "weekday", "am_peak", 1400, DWELL,
+                                  BASE_SEED, cache)
+    pd.testing.assert_frame_equal(again, first)
+    assert again.attrs["seed"] == BASE_SEED and again.attrs["insert_s"] >= again.attrs["depart_s"]
+    other = runs[(runs["pattern"] == PEAK["pattern"]) & (runs["trip"] == 1)]
+    assert len(other) != len(first) or not np.array_equal(other["speed_m_s"], first["speed_m_s"])
+
+
+def test_simulate_trip_is_safe_from_threads(runs, cache):
+    # Each call runs SUMO in its own worker process, so concurrent calls from threads work and
+    # give what simulate_patterns gave for the same seeds.
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(trip):
+        return traffic.simulate_trip(DEMO, OFFPEAK["pattern"], "weekday", "midday", 700, DWELL,
+                                     BASE_SEED + trip, cache)
+
+    with ThreadPoolExecutor(2) as pool:
+        got = list(pool.map(run, range(K)))
+    for trip, df in enumerate(got):
+        want = runs[(runs["pattern"] == OFFPEAK["pattern"]) & (runs["trip"] == trip)]
+        pd.testing.assert_frame_equal(df, want[list(traffic.TRAJECTORY_COLUMNS)].reset_index(drop=True))
+
+
+def _trip_in_pool_worker(cache: str) -> float:
+    df = traffic.simulate_trip(DEMO, "p", "weekday", "early", 300, {"ST01": 10}, 3, cache)
+    return float(df["chainage_m"].iloc[-1])
+
+
+def test_simulate_trip_works_in_a_daemonic_pool_worker(cache):
+    # multiprocessing.Pool and Dask workers are daemonic: they may not start multiprocessing
+    # children, so the worker is a plain subprocess.
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        end = pool.apply(_trip_in_pool_worker, (str(cache),))
+    assert end > 4150.0
+
+
+def test_parquet_written_atomically_and_reads_back(runs, out_dir):
+    path = out_dir / "trajectories.parquet"
+    assert path.is_file() and not list(out_dir.glob("*.tmp"))
+    back = pd.read_parquet(path)
+    pd.testing.assert_frame_equal(back, runs)
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata[b"trackwear.traffic"]
+    assert b'"length_m": 31.64' in meta
+
+
+def test_caller_process_never_loads_libsumo(runs):
+    assert "libsumo" not in sys.modules
+
+
+def test_parquet_works_in_a_process_that_imported_libsumo(tmp_path):
+    # platform.md: libsumo vendors its own libarrow; check pyarrow still writes and reads there.
+    code = textwrap.dedent(f"""
+        import libsumo, pandas as pd
+        pd.DataFrame({{"a": [1.0, 2.0]}}).to_parquet({str(tmp_path / "x.parquet")!r})
+        assert pd.read_parquet({str(tmp_path / "x.parquet")!r})["a"].tolist() == [1.0, 2.0]
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+
+
+# --- bad config ----------------------------------------------------------------------------
+
+
+def copy_route(tmp_path: Path) -> Path:
+    route = tmp_path / "route"
+    route.mkdir()
+    shutil.copy(DEMO / "route.toml", route / "route.toml")
+    shutil.copytree(DEMO / "sumo", route / "sumo")
+    return route
+
+
+def edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+
+
+def test_unknown_edge_in_route_edges_is_named(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", '"EB2", "EB3"', '"EB2x", "EB3"')
+    with pytest.raises(TrafficConfigError, match=r"route_edges.*unknown edge 'EB2x'.*did you mean EB2"):
+        traffic.route_geometry(route, cache)
+    with pytest.raises(TrafficConfigError, match="EB2x"):
+        traffic.simulate_trip(route, "p", "weekday", "midday", 700, DWELL, 1, cache)
+
+
+def test_unconnected_route_edges_are_named(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", '"EB2", "EB3"', '"EB3"')
+    with pytest.raises(TrafficConfigError, match="no connection from edge 'EB1' to the next edge 'EB3'"):
+        traffic.route_geometry(route, cache)
+
+
+def test_unknown_stop_id_in_dwell_is_named(cache):
+    with pytest.raises(TrafficConfigError, match=r"unknown stop_id 'ST07'.*demo\.add\.xml"):
+        traffic.simulate_trip(DEMO, "p", "weekday", "midday", 700, {**DWELL, "ST07": 20}, 1, cache)
+    with pytest.raises(TrafficConfigError, match=r"dwell_s\['ST02'\]"):
+        traffic.simulate_trip(DEMO, "p", "weekday", "midday", 700, {**DWELL, "ST02": -5}, 1, cache)
+
+
+def test_bus_stop_off_the_route_is_named(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "sumo" / "demo.add.xml", 'id="ST04" name="ST04" lane="EB3_0"',
+         'id="ST04" name="ST04" lane="WB3_0"')
+    with pytest.raises(TrafficConfigError, match=r"busStop 'ST04' is on lane 'WB3_0'.*not in route_edges"):
+        traffic.route_geometry(route, cache)
+
+
+def test_netconvert_failure_names_file_and_id(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "sumo" / "demo.edg.xml", 'from="J2" to="J3"', 'from="J2" to="J9"')
+    with pytest.raises(TrafficConfigError) as err:
+        traffic.build_network(route, cache)
+    msg = str(err.value)
+    assert "netconvert failed" in msg and "demo.edg.xml" in msg and "J9" in msg
+
+
+def test_sumo_start_failure_quotes_sumo(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "sumo" / "demo.add.xml", "</additional>",
+         '<chargingStation id="CS1" lane="nope_0" startPos="0" endPos="10"/></additional>')
+    with pytest.raises(traffic.TrafficSimulationError,
+                       match=r"(?s)SUMO could not start.*demo\.add\.xml.*lane nope_0.*'CS1'"):
+        traffic.simulate_trip(route, "p", "weekday", "early", 300, {"ST01": 10}, 1, cache)
+
+
+def test_stuck_train_is_reported_with_its_position(tmp_path, cache):
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", "max_trip_s = 1800", "max_trip_s = 40")
+    with pytest.raises(traffic.TrafficSimulationError,
+                       match=r"did not reach the end of the route within max_trip_s = 40 s.*chainage \d+ m on edge 'EB0'"):
+        traffic.simulate_trip(route, "p", "weekday", "early", 300, {"ST01": 30}, 1, cache)
+
+
+def test_missing_input_file_is_named(tmp_path):
+    route = copy_route(tmp_path)
+    os.remove(route / "sumo" / "demo.tll.xml")
+    with pytest.raises(TrafficConfigError, match=r"tll = 'sumo/demo\.tll\.xml': file not found"):
+        traffic.load_sumo_config(route)
+
+
+def test_unknown_sumo_key_and_demand_band_are_named(tmp_path, cfg):
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", "warmup_s = 300", "warm_up_s = 300")
+    with pytest.raises(TrafficConfigError, match=r"\[sumo\]: unknown key\(s\) warm_up_s"):
+        traffic.load_sumo_config(route)
+    with pytest.raises(TrafficConfigError, match=r"day_type='weekday', band='night'"):
+        cfg.vehicles_per_hour("weekday", "night")
+
+
+def test_bad_pattern_spec_is_named(cache):
+    with pytest.raises(TrafficConfigError, match=r"patterns\[0\]: missing key\(s\) \['dwell_s'\]"):
+        traffic.simulate_patterns(DEMO, [{"pattern": "x", "day_type": "weekday", "band": "midday"}],
+                                  cache_dir=cache)
+    with pytest.raises(TrafficConfigError, match="no \\[\\[sumo.demand\\]\\] entry for day_type='holiday'"):
+        traffic.simulate_patterns(DEMO, [{**PEAK, "day_type": "holiday"}], cache_dir=cache)
+
+
+def test_train_parameters_are_validated():
+    assert traffic.TrainVehicleType.from_crrc_art().length_m == 31.64
+    with pytest.raises(TrafficConfigError, match="emergency_decel_m_s2"):
+        traffic.TrainVehicleType(decel_m_s2=3.0, emergency_decel_m_s2=2.5)
+    with pytest.raises(TrafficConfigError, match="train.accel_m_s2 must be > 0"):
+        traffic.TrainVehicleType(accel_m_s2=0)
