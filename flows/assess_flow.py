@@ -182,7 +182,19 @@ def assess_route(route_dir: str, out_dir: str = "out",
             assess.record_failure(out_dir, route, run_id, started,
                                   dt.datetime.now(dt.UTC),
                                   f"{type(exc).__name__}: {exc}", plan)
+            if report:
+                _report_failure(out_dir, route, run_id)
         raise
+
+
+def _report_failure(out_dir, route: str, run_id: str) -> None:
+    """A failed run still gets a report that says so (best effort: the error is what matters)."""
+    try:
+        from reports.route_report import build_report as _build
+
+        _build(out_dir, route, run_id)
+    except Exception as exc:  # pragma: no cover - never hide the run's own error
+        get_run_logger().warning("could not write the failure report: %s", exc)
 
 
 def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seeds=None,

@@ -387,6 +387,8 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
         "route": cfg.name, "route_title": cfg.title, "strategies": list(strategies),
         "years": list(years), "seeds": seeds, "start_date": cfg.start_date.isoformat(),
         "annual_growth": cfg.annual_growth, "annual_passes": annual_passes,
+        "pattern_trips_per_year": {str(r.pattern): float(r.trips_per_year)
+                                   for r in patterns.itertuples()},
         "deformation_exponent": base.n_exponent, "exposure_s": EXPOSURE_S,
         "pavement": {k: v for k, v in dataclasses.asdict(base).items()
                      if isinstance(v, (int, float, str, tuple, list)) or v is None},

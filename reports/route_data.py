@@ -1,0 +1,526 @@
+"""What a route report shows, computed from a run's Parquet datasets only (no simulation).
+
+Every aggregation rule used by the report lives here, once, and :data:`AGGREGATION_RULES` holds
+the sentences the report prints about them:
+
+* Comfort (paper Tables 4 and 6) is the lead car's (``car1``) floor points. A value is averaged
+  over the sample trips (``seed``) of a pattern, then over the patterns, weighted by their trips
+  per year when the run's parameters carry them (``pattern_trips_per_year`` or
+  ``pattern_weights``: pattern -> weight), else with equal weights; then over the lead car's
+  points. The seat a_w is the floor a_w / 1.4 and L_aw is eq 4 of that seat a_w (not a mean of
+  decibels); the Table 1 reactions are those of the seat a_w.
+* Tyre dynamic load per wheel (Table 7): the segment rms is averaged over seeds and patterns as
+  above; the route value is sqrt(sum_s L_s rms_s^2 / sum_s L_s), L_s the segment length; in N.
+* Permanent deformation (Table 9): the route's worst segment (largest delta_p) per strategy and
+  horizon; the reduction against passive compares the two worst segments (which may differ).
+* Growth of delta_p with years: for a fixed mix of load levels eq 8 with strain hardening gives
+  delta_p(N) = delta_p(N_H) (N / N_H)^b, b the deformation exponent; N(y) = P sum_{k<y} (1+g)^k
+  (linear within a year), anchored at the longest horizon H of the run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from models.comfort import FLOOR_TO_SEAT, comfort_reactions
+from models.control import STRATEGIES
+from pipeline import datasets
+
+LEAD_CAR = "car1"
+"""The car whose floor points and wheels the paper's Tables 4, 6 and 7 describe."""
+
+RUT_LEVELS_MM = (10.0, 20.0)
+"""Rut intervention levels drawn and solved for [mm]."""
+
+MAX_YEARS = 50
+"""Years beyond which an intervention level counts as never reached."""
+
+LABELS = {
+    "passive": "Passive",
+    "sh": "SH",
+    "gh": "GH",
+    "add": "ADD",
+    "sh-add": "SH-ADD",
+    "gh-add": "GH-ADD",
+    "mixed-sh-gh": "Mixed SH-GH",
+    "improved-sh-gh-add": "Improved SH-GH-ADD",
+}
+"""Printed names of the strategies (the paper's, without 'suspension' / 'control')."""
+
+REQUIRED_DATASETS = ("damage", "wheel_loads", "comfort")
+OPTIONAL_DATASETS = ("spectra", "trajectories")
+
+AGGREGATION_RULES = (
+    "Comfort (Tables 4 and 6) is taken at the lead car's (car1) floor points: each value is "
+    "averaged over the sample trips of a service pattern, then over the patterns ({weighting}), "
+    "then over the lead car's floor points. Seat a_w = floor a_w / 1.4 (paper section 2.2); "
+    "L_aw is eq 4 of the aggregated seat a_w; the comfort reactions (Table 1) are those of the "
+    "aggregated seat a_w. The crest factor column is the largest of any trip.",
+    "Tyre dynamic load (Table 7) is the lead car's four wheels. Each segment's rms is averaged "
+    "over trips and patterns as above; the route value is sqrt(sum L_s rms_s^2 / sum L_s) over "
+    "the segments (L_s the segment length), in N; the percentage is 100 (1 - x / passive).",
+    "Permanent deformation (Table 9) is the route's worst segment (largest delta_p) per strategy "
+    "and horizon, with 100 (1 - delta_p / delta_p passive) against passive's worst segment; the "
+    "per-segment table gives every segment.",
+    "delta_p between and beyond the horizons: for a fixed mix of load levels eq 8 with strain "
+    "hardening gives delta_p(N) = delta_p(N_H) (N / N_H)^b with b = {b:g}; cumulative passes "
+    "N(y) = P sum_(k<y) (1+g)^k, linear within a year, with P = {p:,} first-year passes and "
+    "g = {g:g}; anchored at the longest horizon H = {h} years. Intervention years are solved "
+    "from this; a level not reached within {max_years} years is reported as never.",
+    "Recommendation: road = least worst-segment delta_p at the longest horizon; comfort = least "
+    "lead-car floor a_w; both = best mean of the two ranks (ties: better road rank, then the "
+    "strategy order).",
+)
+
+
+def label(strategy: str) -> str:
+    """Printed name of a strategy (the name itself when unknown)."""
+    return LABELS.get(strategy, strategy)
+
+
+def order_strategies(names) -> list[str]:
+    """Strategies in the order of :data:`models.control.STRATEGIES`, unknown ones after, sorted."""
+    names = list(dict.fromkeys(str(n) for n in names))
+    known = [s for s in STRATEGIES if s in names]
+    return known + sorted(n for n in names if n not in STRATEGIES)
+
+
+# --- passes and the growth of delta_p ------------------------------------------------------
+
+def cumulative_passes(years: float | np.ndarray, annual_passes: float,
+                      annual_growth: float = 0.0) -> float | np.ndarray:
+    """Cumulative passes after ``years``: N(y) = P sum_{k<y} (1 + g)^k, linear within a year.
+
+    Parameters
+    ----------
+    years : float or array_like
+        Time since the start of service [year], >= 0.
+    annual_passes : float
+        Passes in the first year P [-].
+    annual_growth : float
+        Annual growth g [-], > -1; year k carries P (1 + g)^k passes.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Cumulative passes [-]; whole years give the paper's Table 8 for g = 0.
+    """
+    y = np.asarray(years, dtype=float)
+    g = float(annual_growth)
+    whole = np.floor(y)
+    if g == 0.0:
+        out = annual_passes * y
+    else:
+        q = 1.0 + g
+        out = annual_passes * ((q ** whole - 1.0) / g + (y - whole) * q ** whole)
+    return float(out) if out.ndim == 0 else out
+
+
+def years_for_passes(passes: float, annual_passes: float, annual_growth: float = 0.0,
+                     max_years: float = MAX_YEARS) -> float | None:
+    """Inverse of :func:`cumulative_passes`: the year the cumulative passes reach ``passes``.
+
+    Returns None when they do not within ``max_years``.
+    """
+    if not (passes >= 0 and math.isfinite(passes)) or annual_passes <= 0:
+        return None
+    q = 1.0 + float(annual_growth)
+    done = 0.0
+    for k in range(int(math.ceil(max_years))):
+        this_year = annual_passes * q ** k
+        if done + this_year >= passes:
+            y = k + (passes - done) / this_year
+            return y if y <= max_years else None
+        done += this_year
+    return None
+
+
+def deformation_at_years(delta_p_h: float, passes_h: float, years, annual_passes: float,
+                         annual_growth: float, exponent: float):
+    """delta_p(y) = delta_p(N_H) (N(y) / N_H)^b [mm] (eq 8 with strain hardening, fixed mix)."""
+    n = cumulative_passes(years, annual_passes, annual_growth)
+    return delta_p_h * np.power(np.asarray(n, dtype=float) / passes_h, exponent)
+
+
+def years_to_level(level_mm: float, delta_p_h: float, passes_h: float, annual_passes: float,
+                   annual_growth: float, exponent: float,
+                   max_years: float = MAX_YEARS) -> float | None:
+    """Year at which delta_p reaches ``level_mm`` [year], or None if not within ``max_years``."""
+    if not (delta_p_h > 0 and passes_h > 0 and math.isfinite(delta_p_h)):
+        return None
+    needed = passes_h * (level_mm / delta_p_h) ** (1.0 / exponent)
+    return years_for_passes(needed, annual_passes, annual_growth, max_years)
+
+
+# --- the run -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunInfo:
+    """The ``runs`` row of one run, decoded."""
+
+    route: str
+    run_id: str
+    status: str
+    started_at: pd.Timestamp | None
+    finished_at: pd.Timestamp | None
+    package_version: str
+    input_hashes: dict
+    parameters: dict
+    error: str
+
+    @property
+    def succeeded(self) -> bool:
+        return self.status == "succeeded"
+
+    @property
+    def route_title(self) -> str:
+        return str(self.parameters.get("route_title") or self.route)
+
+
+def _ts(value) -> pd.Timestamp | None:
+    if value is None or (not isinstance(value, str) and pd.isna(value)):
+        return None
+    ts = pd.Timestamp(value)
+    return ts.tz_localize("UTC") if ts.tzinfo is None else ts.tz_convert("UTC")
+
+
+def _json(text, what: str, run_id: str) -> dict:
+    if text is None or (not isinstance(text, str) and pd.isna(text)) or text == "":
+        return {}
+    try:
+        out = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"run {run_id!r}: field {what!r} of the runs dataset is not JSON "
+                         f"({exc})") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"run {run_id!r}: field {what!r} must be a JSON object, got "
+                         f"{type(out).__name__}")
+    return out
+
+
+def list_runs(out_dir) -> pd.DataFrame:
+    """All runs of ``OUT/datasets/runs``: route, run_id, status, started_at, finished_at."""
+    df = datasets.read(out_dir, "runs")
+    if "route" not in df.columns:
+        df = df.assign(route=pd.Series(dtype=object), run_id=pd.Series(dtype=object))
+    return df
+
+
+def resolve_run(out_dir, route: str, run_id: str | None = None) -> RunInfo:
+    """The runs row of ``route`` / ``run_id`` (None: the latest by finished_at).
+
+    Raises
+    ------
+    ValueError
+        If the route or the run does not exist; the message lists the available ones.
+    """
+    runs = list_runs(out_dir)
+    root = Path(out_dir) / "datasets" / "runs"
+    if runs.empty:
+        raise ValueError(f"route {route!r}: no runs recorded under {root}; available routes: "
+                         "(none)")
+    if route not in set(runs["route"]):
+        avail = ", ".join(sorted(set(runs["route"])))
+        raise ValueError(f"route {route!r} has no runs under {root}; available routes: {avail}")
+    mine = runs[runs["route"] == route].copy()
+    mine["_finished"] = pd.to_datetime(mine["finished_at"], utc=True)
+    mine["_started"] = pd.to_datetime(mine["started_at"], utc=True)
+    if run_id is None:
+        mine = mine.sort_values(["_finished", "_started", "run_id"], na_position="first",
+                                kind="stable")
+        row = mine.iloc[-1]
+    else:
+        hit = mine[mine["run_id"] == run_id]
+        if hit.empty:
+            avail = ", ".join(sorted(mine["run_id"]))
+            raise ValueError(f"run {run_id!r} not found for route {route!r} under {root}; "
+                             f"available runs: {avail}")
+        row = hit.iloc[-1]
+    rid = str(row["run_id"])
+    error = row.get("error")
+    return RunInfo(
+        route=route, run_id=rid, status=str(row["status"]),
+        started_at=_ts(row["started_at"]), finished_at=_ts(row["finished_at"]),
+        package_version=str(row["package_version"] or ""),
+        input_hashes=_json(row["input_hashes"], "input_hashes", rid),
+        parameters=_json(row["parameters"], "parameters", rid),
+        error="" if error is None or (not isinstance(error, str) and pd.isna(error))
+        else str(error),
+    )
+
+
+# --- aggregation ---------------------------------------------------------------------------
+
+def pattern_weights(parameters: Mapping) -> dict[str, float] | None:
+    """Pattern -> weight (trips per year) from the run parameters, or None (equal weights)."""
+    for key in ("pattern_trips_per_year", "pattern_weights"):
+        w = parameters.get(key)
+        if isinstance(w, Mapping) and w:
+            return {str(k): float(v) for k, v in w.items()}
+    return None
+
+
+def pattern_mean(df: pd.DataFrame, by: Sequence[str], columns: Sequence[str],
+                 weights: Mapping[str, float] | None) -> pd.DataFrame:
+    """Mean over seeds (and any other rows) within each pattern, then over patterns.
+
+    ``weights`` maps pattern -> weight (renormalised over the patterns present in each group);
+    None gives equal weights. Returns one row per ``by`` group.
+    """
+    by = list(by)
+    columns = list(columns)
+    per = df.groupby(by + ["pattern"], sort=False)[columns].mean().reset_index()
+    if weights is None:
+        per["_w"] = 1.0
+    else:
+        missing = sorted(set(per["pattern"]) - set(weights))
+        if missing:
+            raise ValueError(f"pattern weights of the run have no entry for patterns {missing}; "
+                             f"weighted patterns: {sorted(weights)}")
+        per["_w"] = per["pattern"].map(weights).astype(float)
+    for c in columns:
+        per[c] = per[c] * per["_w"]
+    tot = per.groupby(by, sort=False)[columns + ["_w"]].sum()
+    out = tot[columns].div(tot["_w"], axis=0)
+    return out.reset_index()
+
+
+def _car_of(name: str) -> str:
+    return str(name).split(".", 1)[0]
+
+
+@dataclass(frozen=True)
+class Intervention:
+    """Year a segment reaches a rut level under a strategy: ``year`` None means not within
+    :data:`MAX_YEARS`; ``within_horizon`` when year <= the longest horizon."""
+
+    strategy: str
+    segment_id: str
+    level_mm: float
+    year: float | None
+    within_horizon: bool
+
+
+@dataclass
+class RouteData:
+    """Everything a succeeded run's report shows, as frames and plain values."""
+
+    info: RunInfo
+    strategies: list[str]
+    horizons: list[int]
+    segments: pd.DataFrame       # segment_id, chainage_start_m, chainage_end_m, length_m
+    comfort: pd.DataFrame        # strategy, a_w, evdv, crest_max, seat_a_w, l_aw_db, reactions, red
+    comfort_points: pd.DataFrame  # strategy, point, a_w (lead car, per point)
+    wheels: pd.DataFrame         # strategy, wheel, rms_n (route), every wheel
+    table7: pd.DataFrame         # strategy, wheel, rms_n, reduction_pct (lead car's 4 wheels)
+    worst: pd.DataFrame          # strategy, horizon_years, segment_id, passes, delta_p_mm, red
+    damage: pd.DataFrame         # the damage rows of the run
+    interventions: list[Intervention]
+    recommended: dict[str, str]
+    ranks: pd.DataFrame          # strategy, road_value, road_rank, comfort_value, comfort_rank, mean
+    spectra: pd.DataFrame        # strategy, point, band_center_hz, band_rms_m_s2 (lead car)
+    trajectories: pd.DataFrame
+    annual_passes: float
+    annual_growth: float
+    exponent: float
+    weighting: str
+    notes: list[str] = field(default_factory=list)
+    row_counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def longest(self) -> int:
+        return max(self.horizons)
+
+    def rules(self) -> list[str]:
+        """The aggregation rules, filled in with this run's values."""
+        return [r.format(weighting=self.weighting, b=self.exponent, p=int(round(self.annual_passes)),
+                         g=self.annual_growth, h=self.longest, max_years=MAX_YEARS)
+                for r in AGGREGATION_RULES]
+
+
+def _vs_passive(df: pd.DataFrame, value: str, keys: Sequence[str] = ()) -> pd.Series:
+    keys = list(keys)
+    ref = df[df["strategy"] == "passive"]
+    if ref.empty:
+        return pd.Series(np.nan, index=df.index)
+    if keys:
+        base = df[keys].merge(ref[keys + [value]].rename(columns={value: "_ref"}), on=keys,
+                              how="left")["_ref"].to_numpy()
+    else:
+        base = float(ref[value].iloc[0])
+    return pd.Series(100.0 * (1.0 - df[value].to_numpy() / base), index=df.index)
+
+
+def _need(frames: Mapping[str, pd.DataFrame], info: RunInfo) -> None:
+    empty = [n for n in REQUIRED_DATASETS if frames[n].empty]
+    if empty:
+        raise ValueError(f"run {info.run_id!r} of route {info.route!r} is marked succeeded but "
+                         f"has no rows in datasets: {', '.join(empty)}")
+
+
+def load_route_data(out_dir, info: RunInfo) -> RouteData:
+    """Read a succeeded run's datasets and compute every table and figure input."""
+    frames = {n: datasets.read(out_dir, n, info.route, info.run_id)
+              for n in REQUIRED_DATASETS + OPTIONAL_DATASETS}
+    _need(frames, info)
+    params = info.parameters
+    notes: list[str] = []
+    weights = pattern_weights(params)
+    weighting = ("weighted by trips per year from the run parameters" if weights
+                 else "equal weights: the run records no trips per pattern")
+
+    dmg = frames["damage"].copy()
+    strategies = order_strategies(
+        list(params.get("strategies") or []) + list(dmg["strategy"].unique()))
+    strategies = [s for s in strategies if s in set(dmg["strategy"])]
+    horizons = sorted(int(h) for h in dmg["horizon_years"].unique())
+    H = horizons[-1]
+
+    seg = (dmg.groupby("segment_id", sort=False)[["chainage_start_m", "chainage_end_m"]]
+           .first().reset_index().sort_values(["chainage_start_m", "segment_id"], kind="stable")
+           .reset_index(drop=True))
+    seg["length_m"] = seg["chainage_end_m"] - seg["chainage_start_m"]
+
+    # comfort (lead car floor points)
+    cf = frames["comfort"]
+    cf = cf[cf["point"].map(_car_of) == LEAD_CAR]
+    if cf.empty:
+        raise ValueError(f"run {info.run_id!r}: the comfort dataset has no {LEAD_CAR} floor "
+                         "points (names like car1.front_aisle)")
+    per_point = pattern_mean(cf, ["strategy", "point"], ["a_w_m_s2", "evdv"], weights)
+    comfort = (per_point.groupby("strategy", sort=False)[["a_w_m_s2", "evdv"]].mean()
+               .reset_index())
+    crest = cf.groupby("strategy", sort=False)["crest_factor"].max()
+    comfort["crest_max"] = comfort["strategy"].map(crest)
+    comfort["seat_a_w"] = comfort["a_w_m_s2"] / FLOOR_TO_SEAT
+    comfort["l_aw_db"] = 20.0 * np.log10(comfort["seat_a_w"] / 1e-6)
+    comfort["reactions"] = [tuple(comfort_reactions(a)) for a in comfort["seat_a_w"]]
+    comfort = _in_order(comfort, strategies)
+    comfort["a_w_reduction_pct"] = _vs_passive(comfort, "a_w_m_s2")
+    comfort["seat_reduction_pct"] = _vs_passive(comfort, "seat_a_w")
+    per_point = _in_order(per_point, strategies, "point")
+
+    # wheel loads
+    wl = frames["wheel_loads"]
+    lengths = seg.set_index("segment_id")["length_m"]
+    unknown = sorted(set(wl["segment_id"]) - set(lengths.index))
+    if unknown:
+        raise ValueError(f"run {info.run_id!r}: wheel_loads name segments {unknown} that the "
+                         f"damage dataset does not have; segments: {list(lengths.index)}")
+    per_seg = pattern_mean(wl, ["strategy", "wheel", "segment_id"], ["rms_dynamic_load_kn"],
+                           weights)
+    per_seg["_L"] = per_seg["segment_id"].map(lengths)
+    per_seg["_ms"] = per_seg["rms_dynamic_load_kn"] ** 2 * per_seg["_L"]
+    tot = per_seg.groupby(["strategy", "wheel"], sort=False)[["_ms", "_L"]].sum()
+    wheels = (np.sqrt(tot["_ms"] / tot["_L"]) * 1000.0).rename("rms_n").reset_index()
+    wheels = _in_order(wheels, strategies, "wheel", key=_wheel_key)
+    t7_names = [f"{LEAD_CAR}.axle1.right", f"{LEAD_CAR}.axle1.left",
+                f"{LEAD_CAR}.axle2.right", f"{LEAD_CAR}.axle2.left"]
+    table7 = wheels[wheels["wheel"].isin(t7_names)].copy()
+    table7["reduction_pct"] = _vs_passive(table7, "rms_n", ["wheel"])
+
+    # damage
+    dmg["_order"] = dmg["strategy"].map({s: i for i, s in enumerate(strategies)})
+    dmg = dmg.sort_values(["_order", "horizon_years", "chainage_start_m"], kind="stable")
+    idx = dmg.groupby(["strategy", "horizon_years"], sort=False)["delta_p_mm"].idxmax()
+    worst = dmg.loc[idx, ["strategy", "horizon_years", "segment_id", "passes",
+                          "delta_p_mm"]].reset_index(drop=True)
+    worst["reduction_pct"] = _vs_passive(worst, "delta_p_mm", ["horizon_years"])
+    dmg = dmg.drop(columns="_order").reset_index(drop=True)
+
+    # growth of delta_p
+    exponent = float(params.get("deformation_exponent", 0.813))
+    growth = float(params.get("annual_growth", 0.0) or 0.0)
+    at_h = dmg[dmg["horizon_years"] == H]
+    passes_h = float(at_h["passes"].max())
+    if params.get("annual_passes"):
+        annual = float(params["annual_passes"])
+        expect = cumulative_passes(H, annual, growth)
+        if abs(expect - passes_h) > 0.01 * passes_h:
+            notes.append(f"The damage dataset's passes at {H} years ({passes_h:,.0f}) differ from "
+                         f"the parameters' annual passes and growth ({expect:,.0f}); the curves "
+                         "are anchored at the dataset's passes.")
+    else:
+        annual = passes_h / cumulative_passes(H, 1.0, growth)
+        notes.append(f"The run parameters give no annual_passes; P = {annual:,.0f} is taken "
+                     f"from the damage dataset's passes at {H} years.")
+    interventions = []
+    for r in at_h.itertuples():
+        for level in RUT_LEVELS_MM:
+            y = years_to_level(level, r.delta_p_mm, r.passes, annual, growth, exponent)
+            interventions.append(Intervention(r.strategy, r.segment_id, level, y,
+                                              y is not None and y <= H + 1e-9))
+
+    # recommendation
+    road = worst[worst["horizon_years"] == H].set_index("strategy")["delta_p_mm"]
+    comf = comfort.set_index("strategy")["a_w_m_s2"]
+    common = [s for s in strategies if s in road.index and s in comf.index]
+    ranks = pd.DataFrame({"strategy": common,
+                          "road_value": [float(road[s]) for s in common],
+                          "comfort_value": [float(comf[s]) for s in common]})
+    ranks["road_rank"] = ranks["road_value"].rank(method="min")
+    ranks["comfort_rank"] = ranks["comfort_value"].rank(method="min")
+    ranks["mean_rank"] = (ranks["road_rank"] + ranks["comfort_rank"]) / 2.0
+    ranks["_pos"] = range(len(ranks))
+
+    def best(cols):
+        return str(ranks.sort_values(cols, kind="stable").iloc[0]["strategy"])
+
+    recommended = {"road": best(["road_value", "_pos"]),
+                   "comfort": best(["comfort_value", "_pos"]),
+                   "both": best(["mean_rank", "road_rank", "_pos"])}
+    ranks = ranks.drop(columns="_pos")
+
+    # spectra and trajectories
+    sp = frames["spectra"]
+    sp = sp[sp["point"].map(_car_of) == LEAD_CAR].copy()
+    if not sp.empty:
+        sp["_ms"] = sp["band_rms_m_s2"] ** 2
+        sp = pattern_mean(sp, ["strategy", "point", "band_center_hz"], ["_ms"], weights)
+        sp["band_rms_m_s2"] = np.sqrt(sp["_ms"])
+        sp = _in_order(sp.drop(columns="_ms"), strategies, "point", "band_center_hz")
+    traj = frames["trajectories"].sort_values(["pattern", "trip", "time_s"], kind="stable")
+
+    return RouteData(info=info, strategies=strategies, horizons=horizons, segments=seg,
+                     comfort=comfort.reset_index(drop=True), comfort_points=per_point,
+                     wheels=wheels, table7=table7.reset_index(drop=True), worst=worst,
+                     damage=dmg, interventions=interventions, recommended=recommended,
+                     ranks=ranks, spectra=sp.reset_index(drop=True),
+                     trajectories=traj.reset_index(drop=True), annual_passes=annual,
+                     annual_growth=growth, exponent=exponent, weighting=weighting, notes=notes,
+                     row_counts={n: len(f) for n, f in frames.items()})
+
+
+def _wheel_key(name: str):
+    parts = str(name).split(".")
+    try:
+        car = int(parts[0].removeprefix("car"))
+        axle = int(parts[1].removeprefix("axle"))
+    except (IndexError, ValueError):
+        return (10**6, 0, 0, str(name))
+    side = {"left": 0, "right": 1}.get(parts[2] if len(parts) > 2 else "", 2)
+    return (car, axle, side, str(name))
+
+
+def _in_order(df: pd.DataFrame, strategies: Sequence[str], *then: str, key=None) -> pd.DataFrame:
+    """Rows in strategy order, then by the ``then`` columns (``key`` applied to the first)."""
+    pos = {s: i for i, s in enumerate(strategies)}
+    df = df[df["strategy"].isin(pos)].copy()
+    df["_o"] = df["strategy"].map(pos)
+    cols = ["_o"]
+    if then:
+        if key is not None:
+            rank = {v: i for i, v in enumerate(sorted(df[then[0]].unique(), key=key))}
+            df["_k"] = df[then[0]].map(rank)
+            cols += ["_k", *then[1:]]
+        else:
+            cols += list(then)
+    df = df.sort_values(cols, kind="stable").drop(columns=[c for c in ("_o", "_k") if c in df])
+    return df.reset_index(drop=True)

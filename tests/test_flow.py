@@ -1,0 +1,206 @@
+"""The nightly pipeline end to end (issue 6): Prefect flow, Dask runner, serve, atomicity, CLI.
+
+One real Prefect server for the session (``prefect_server`` in conftest). The route is the demo
+route with its day cut into one band per day type, so a run is 2 patterns x 1 trip.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline import assess, datasets, schemas, timetable
+
+from .conftest import DEMO
+
+STRATS = ["passive", "improved-sh-gh-add"]
+NAMES = ("trajectories", "wheel_loads", "comfort", "spectra", "damage", "runs")
+
+
+def small_route(dst: Path, name: str = "small") -> Path:
+    """The demo route with one time band per day type (06-22 h) and its own name."""
+    shutil.copytree(DEMO, dst)
+    toml = dst / "route.toml"
+    text = toml.read_text()
+    text = re.sub(r"\[\[timetable\.time_bands\]\]\n(?:[^\[\n].*\n|\n)*", "", text)
+    text = re.sub(r"\[\[sumo\.demand\]\]\n(?:[^\[\n].*\n|\n)*", "", text)
+    text = text.replace('name = "demo"', f'name = "{name}"', 1)
+    text += """
+[[timetable.time_bands]]
+name = "day"
+start = "06:00:00"
+end = "22:00:00"
+
+[[sumo.demand]]
+day_type = "weekday"
+band = "day"
+vehicles_per_hour = 900
+
+[[sumo.demand]]
+day_type = "weekend"
+band = "day"
+vehicles_per_hour = 500
+"""
+    toml.write_text(text)
+    return dst
+
+
+@pytest.fixture(scope="module")
+def route(tmp_path_factory):
+    return small_route(tmp_path_factory.mktemp("routes") / "small")
+
+
+@pytest.fixture(scope="module")
+def process_run(route, tmp_path_factory, prefect_server):
+    from flows import assess_flow
+
+    out = tmp_path_factory.mktemp("out-process")
+    run_id = assess_flow.run(route, out, strategies=STRATS, seeds=1, runner="process",
+                             run_id="process-run", report=True, use_cache=False)
+    return out, run_id
+
+
+def frames(out, run_id):
+    return {n: datasets.read(out, n, route="small", run_id=run_id) for n in NAMES}
+
+
+def test_end_to_end_datasets_schemas_and_passes(process_run, route):
+    out, run_id = process_run
+    f = frames(out, run_id)
+    for name in NAMES:
+        part = out / "datasets" / name / "route=small" / f"run_id={run_id}" / "part-0.parquet"
+        assert part.exists(), name
+        sch = pq.read_schema(part)
+        want = schemas.schema(name)
+        assert sch.names == want.names and sch.types == want.types, name
+        assert json.loads(sch.metadata[b"trackwear.units"].decode()) == schemas.units(name)
+        assert len(f[name]) > 0, name
+    assert f["runs"].status.tolist() == ["succeeded"]
+    # passes as the timetable says (288 a day, every day)
+    feed = timetable.read_feed(route / "gtfs")
+    exp = timetable.passes_by_horizon(feed, "ART1", 0, "2027-01-01", horizons_years=(1, 5, 10))
+    dmg = f["damage"]
+    for h, n in zip(exp.horizon_years, exp.passes):
+        assert set(dmg[dmg.horizon_years == h].passes) == {int(n)}
+    assert set(dmg[dmg.horizon_years == 1].passes) == {105_120}
+    # the PDF report of the run was written
+    assert (out / "reports" / "small" / f"{run_id}.pdf").stat().st_size > 10_000
+
+
+def test_damage_decreases_where_dynamic_load_decreases(process_run):
+    out, run_id = process_run
+    dmg = datasets.read(out, "damage", route="small", run_id=run_id)
+    wl = datasets.read(out, "wheel_loads", route="small", run_id=run_id)
+    load = wl.groupby(["strategy", "segment_id"]).rms_dynamic_load_kn.mean().unstack(0)
+    d10 = dmg[dmg.horizon_years == 10].set_index(["segment_id", "strategy"]).delta_p_mm.unstack()
+    lower_load = load["improved-sh-gh-add"] < load["passive"]
+    lower_damage = d10["improved-sh-gh-add"] < d10["passive"]
+    # per segment, the governing load decides: same sign of change for load and damage
+    gov = dmg[dmg.horizon_years == 10].set_index(["segment_id", "strategy"]).dynamic_load_kn.unstack()
+    np.testing.assert_array_equal(gov["improved-sh-gh-add"] < gov["passive"], lower_damage)
+    assert lower_load.index.equals(lower_damage.index)
+    # the road is fixed: the same spots, so segments differ but each is reproducible
+    assert d10["passive"].nunique() > 1
+
+
+def test_dask_runner_gives_identical_data(process_run, route, tmp_path, prefect_server):
+    from flows import assess_flow
+
+    out_p, run_p = process_run
+    run_d = assess_flow.run(route, tmp_path, strategies=STRATS, seeds=1, runner="dask",
+                            run_id="dask-run", report=False, use_cache=False)
+    for name in NAMES[:-1]:
+        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
+        b = datasets.read(tmp_path, name, route="small", run_id=run_d).drop(columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_failed_run_leaves_no_partial_partitions_and_rerun_completes(route, tmp_path):
+    calls = {"n": 0}
+
+    def flaky_map(fn, *its):
+        for args in zip(*its):
+            calls["n"] += 1
+            if calls["n"] == 4:  # a vehicle task dies half-way through the fan-out
+                raise RuntimeError("worker lost")
+            yield fn(*args)
+
+    with pytest.raises(RuntimeError, match="worker lost"):
+        assess.assess(route, tmp_path, strategies=STRATS, seeds=1, run_id="r1", map_fn=flaky_map)
+    runs = datasets.read(tmp_path, "runs", route="small", run_id="r1")
+    assert runs.status.tolist() == ["failed"] and "worker lost" in runs.error.iloc[0]
+    for name in NAMES[:-1]:
+        assert not (tmp_path / "datasets" / name).exists(), name
+    assert not (tmp_path / ".staging").exists()
+    assess.assess(route, tmp_path, strategies=STRATS, seeds=1, run_id="r1")
+    runs = datasets.read(tmp_path, "runs", route="small", run_id="r1")
+    assert runs.status.tolist() == ["succeeded"]
+    assert len(datasets.read(tmp_path, "damage", route="small", run_id="r1")) > 0
+
+
+def test_rerun_same_inputs_same_data(route, tmp_path):
+    a = tmp_path / "a"
+    b = tmp_path / "b"
+    assess.assess(route, a, strategies=["passive"], seeds=1, run_id="x")
+    assess.assess(route, b, strategies=["passive"], seeds=1, run_id="x")
+    for name in NAMES[:-1]:
+        pd.testing.assert_frame_equal(datasets.read(a, name), datasets.read(b, name),
+                                      check_exact=True)
+
+
+def test_flow_failure_in_a_task_records_failed_run(route, tmp_path, prefect_server):
+    from flows import assess_flow
+
+    bad = tmp_path / "bad"
+    shutil.copytree(route, bad)
+    toml = bad / "route.toml"
+    toml.write_text(toml.read_text().replace('"EB3"', '"EB3X"', 1))
+    with pytest.raises(Exception, match="EB3X"):
+        assess_flow.run(bad, tmp_path / "out", strategies=["passive"], seeds=1,
+                        run_id="bad-run", report=False, use_cache=False)
+    runs = datasets.read(tmp_path / "out", "runs", route="small", run_id="bad-run")
+    assert runs.status.tolist() == ["failed"] and "EB3X" in runs.error.iloc[0]
+    assert not (tmp_path / "out" / "datasets" / "damage").exists()
+
+
+def test_serve_registers_scheduled_deployment(route, prefect_server):
+    cli = [sys.executable, "-m", "flows.cli", "serve", str(route), "--register-only"]
+    r = subprocess.run(cli, capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    from prefect.client.orchestration import get_client
+
+    async def read():
+        async with get_client() as client:
+            return await client.read_deployment_by_name("assess-route/small")
+
+    import asyncio
+
+    dep = asyncio.run(read())
+    crons = [s.schedule.cron for s in dep.schedules]
+    assert crons == ["30 1 * * *"]
+    assert dep.parameters["route_dir"] == str(route.resolve())
+
+
+def test_validate_names_file_and_field(route, tmp_path):
+    ok = subprocess.run([sys.executable, "-m", "flows.cli", "validate", str(route)],
+                        capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert "OK" in ok.stdout
+    bad = tmp_path / "bad"
+    shutil.copytree(route, bad)
+    toml = bad / "route.toml"
+    toml.write_text(toml.read_text().replace("slab_thickness_m = 0.52", "slab_thickness_m = -1", 1))
+    r = subprocess.run([sys.executable, "-m", "flows.cli", "validate", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "route.toml" in r.stderr and "segments[0].slab_thickness_m" in r.stderr
+    assert "Traceback" not in r.stderr
