@@ -197,10 +197,28 @@ def _report_failure(out_dir, route: str, run_id: str) -> None:
         get_run_logger().warning("could not write the failure report: %s", exc)
 
 
+def _ensure_api() -> None:
+    """Without PREFECT_API_URL, start one temporary server and export its URL.
+
+    Otherwise the flow and each worker process would start a temporary server of its own
+    (about 8 s each on this class of machine); workers inherit the exported URL.
+    """
+    from prefect.settings import PREFECT_API_URL
+
+    if PREFECT_API_URL.value() or os.environ.get("PREFECT_API_URL"):
+        return
+    from prefect.server.api.server import SubprocessASGIServer
+
+    server = SubprocessASGIServer()
+    server.start()
+    os.environ["PREFECT_API_URL"] = server.api_url
+
+
 def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seeds=None,
         runner="process", dask_address=None, workers=None, run_id=None, report=True,
         use_cache=True) -> str:
     """Run the flow with the chosen task runner (the CLI's ``run``)."""
+    _ensure_api()
     f = assess_route.with_options(task_runner=make_task_runner(runner, dask_address, workers))
     return f(route_dir=str(route_dir), out_dir=str(out_dir), strategies=list(strategies),
              years=list(years) if years else None, seeds=seeds, run_id=run_id, report=report,
