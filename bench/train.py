@@ -1,0 +1,92 @@
+"""Benchmark the compiled 3-car train model (issue 4): real-time factor per strategy.
+
+Run: ``.venv/bin/python bench/train.py`` (``--seconds 300`` simulated time per strategy,
+``--output-every 10`` stored-sample decimation; the integration always runs at 1 kHz).
+All twelve corners run the strategy; one core (NUMBA_NUM_THREADS=1). Target: at least 500 x
+real time.
+
+Compile time is reported apart from run time, twice: cold (a fresh process with an empty numba
+cache directory, i.e. what a user pays once) and warm (the first call in this process, loading
+the kernels from the numba cache in ``models/__pycache__``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from models import control, road, train  # noqa: E402
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+from models import road, train
+params = train.TrainParams.from_paper()
+left, right = road.two_tracks(200.0, 0.05, "B", seed=1)
+t1 = time.perf_counter()
+train.simulate(params, "improved-sh-gh-add", left, right,
+               train.constant_speed(10.0, 1.0, 1e-3, start_chainage_m=35.0), 1e-3)
+print(time.perf_counter() - t1)
+"""
+
+
+def cold_compile_seconds() -> float:
+    """First-call time in a fresh interpreter with an empty numba cache [s]."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, NUMBA_NUM_THREADS="1")
+        out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
+                             text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=300.0, help="simulated time per strategy [s]")
+    ap.add_argument("--output-every", type=int, default=10, help="store every k-th step")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per strategy (best is kept)")
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold-cache compile run")
+    args = ap.parse_args(argv)
+    dt = 1e-3
+    speed = 60 / 3.6
+    params = train.TrainParams.from_paper()
+    left, right = road.two_tracks(speed * args.seconds + 60.0, 0.05, "B", seed=1)
+    traj = train.constant_speed(speed, args.seconds, dt, start_chainage_m=35.0)
+    n = traj.t.size
+    if not args.no_cold:
+        print(f"first call, empty numba cache (compile): {cold_compile_seconds():.2f} s")
+    t0 = time.perf_counter()
+    train.simulate(params, "passive", left, right,
+                   train.constant_speed(speed, 0.01, dt, start_chainage_m=35.0), dt)
+    print(f"first call in this process (numba cache load): {time.perf_counter() - t0:.2f} s")
+    print(f"3 cars, 12 controlled corners, 21 coordinates, 2 joints; {args.seconds:g} s at 1 kHz, "
+          f"60 km/h class B, output every {args.output_every} steps, best of {args.repeats}")
+    print(f"{'strategy':20s} {'ns/step':>9s} {'x real time':>12s} {'switches/s':>11s}")
+    rtf = {}
+    for s in control.STRATEGIES:
+        best = np.inf
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            r = train.simulate(params, s, left, right, traj, dt, output_every=args.output_every)
+            best = min(best, time.perf_counter() - t0)
+        rtf[s] = args.seconds / best
+        print(f"{s:20s} {best / (n - 1) * 1e9:9.0f} {rtf[s]:12.0f} {r.switches_per_second:11.1f}")
+    el = np.inf
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        train.simulate(params, "improved-sh-gh-add", left, right, traj, dt, output_every=1)
+        el = min(el, time.perf_counter() - t0)
+    print(f"improved-sh-gh-add storing every step (output_every=1): {args.seconds / el:.0f} x "
+          f"real time")
+    print(f"minimum real-time factor over strategies: {min(rtf.values()):.0f} x (target 500 x)")
+
+
+if __name__ == "__main__":
+    main()
