@@ -105,6 +105,17 @@ def build_report(out_dir: str, route: str, run_id: str) -> str:
     return str(_build(out_dir, route, run_id))
 
 
+def _progress(futures: list, label: str) -> None:
+    """A progress bar (stderr) over the simulation tasks as they finish."""
+    from prefect.futures import as_completed
+    from tqdm import tqdm
+
+    with tqdm(total=len(futures), desc=label, unit="task", mininterval=1.0,
+              disable=None) as bar:  # disable=None: no bar when stderr is not a terminal
+        for _ in as_completed(futures):
+            bar.update(1)
+
+
 def _artifacts(plan: assess.Plan, frames: dict, run_id: str) -> None:
     dmg = frames["damage"]
     h = max(plan.years)
@@ -166,6 +177,7 @@ def assess_route(route_dir: str, out_dir: str = "out",
         for job, tf in zip(plan.traffic_jobs, traj_futures):
             for s in plan.strategies:
                 case_futures.append(vehicle.submit(route_dir, job["pattern"], s, job["trip"], tf))
+        _progress(traj_futures + case_futures, f"{plan.route}: simulations")
         trajectories = [f.result() for f in traj_futures]
         cases = [f.result() for f in case_futures]
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
