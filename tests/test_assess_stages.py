@@ -109,3 +109,38 @@ def test_config_errors_name_file_and_field(tmp_path):
     toml.write_text("[route\nname=")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_route(route)
+
+
+def test_measured_profile_csv(tmp_path):
+    x = np.arange(-60.0, 4260.0, 0.05)
+    pd.DataFrame({"chainage_m": x, "left_m": 1e-3 * np.sin(x), "right_m": 2e-3 * np.cos(x)}
+                 ).to_csv(tmp_path / "profile.csv", index=False)
+    left, right = assess.read_profile_csv(tmp_path / "profile.csv")
+    assert left.chainage[0] == pytest.approx(-60.0) and left.dx == pytest.approx(0.05)
+    np.testing.assert_allclose(right.elevation, 2e-3 * np.cos(right.chainage), atol=1e-12)
+    bad = pd.read_csv(tmp_path / "profile.csv")
+    bad.loc[7, "right_m"] = "x"
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(ValueError, match=r"bad\.csv: line 9: field 'right_m'"):
+        assess.read_profile_csv(tmp_path / "bad.csv")
+    bad.drop(columns=["left_m"]).to_csv(tmp_path / "bad2.csv", index=False)
+    with pytest.raises(ValueError, match=r"missing column\(s\) \['left_m'\]"):
+        assess.read_profile_csv(tmp_path / "bad2.csv")
+
+
+def test_route_road_is_fixed_by_seed_and_follows_segment_classes():
+    cfg = load_route(DEMO)
+    a_left, a_right = assess.route_road(cfg)
+    b_left, _ = assess.route_road(cfg)
+    np.testing.assert_array_equal(a_left.elevation, b_left.elevation)
+    assert a_left.chainage[0] == pytest.approx(-assess.ROAD_LEAD_M)
+    assert a_left.chainage[-1] >= cfg.length_m + assess.ROAD_TAIL_M - 1
+    x = a_left.chainage
+
+    def rms(seg):
+        sel = (x >= seg.chainage_start_m + 10) & (x < seg.chainage_end_m - 10)
+        return np.sqrt(np.mean(a_left.elevation[sel] ** 2))
+
+    by_id = {s.id: s for s in cfg.segments}
+    # class C (S03) is rougher than class B (S01), which is rougher than class A (S04)
+    assert rms(by_id["S03"]) > rms(by_id["S01"]) > rms(by_id["S04"])
