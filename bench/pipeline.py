@@ -19,8 +19,13 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from models.control import STRATEGIES
-from pipeline import assess
+# run as a script, this file's folder comes first on sys.path and its name would shadow the
+# ``pipeline`` package
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+
+from models.control import STRATEGIES  # noqa: E402
+from pipeline import assess  # noqa: E402
 
 
 def _warm(_):
