@@ -49,16 +49,18 @@ SKIP_S = 5.0  # transient from the start at rest
 
 
 def simulate_case(strategy: str, seconds: float = 120.0, seed: int = 1, dt: float = 1e-3,
-                  params: train.TrainParams | None = None):
-    """The train at 60 km/h on a class B two-track road; returns the TrainResult."""
+                  params: train.TrainParams | None = None, speed_m_s: float = SPEED_M_S,
+                  output_every: int = 5):
+    """The train at constant speed on a class B two-track road; returns the TrainResult.
+
+    The road starts at chainage 0 and the nose one train length (+5 m) into it, so every wheel
+    is on the generated road from the first step.
+    """
     params = params or train.TrainParams.from_paper()
-    length = SPEED_M_S * seconds + params.length_m + 20.0
-    left, right = road.two_tracks(length, 0.05, "B", seed=seed, track_m=2.65)
-    shift = params.length_m + 10.0  # the rear wheels start on the road too
-    left = road.RoadProfile(left.chainage - shift, left.elevation, "B", seed)
-    right = road.RoadProfile(right.chainage - shift, right.elevation, "B", seed)
-    traj = train.constant_speed(SPEED_M_S, seconds, dt)
-    return train.simulate(params, strategy, left, right, traj, dt, output_every=5)
+    length = params.length_m + speed_m_s * seconds + 50.0
+    left, right = road.two_tracks(length, 0.05, "B", seed=seed, track_m=params.track_m)
+    traj = train.constant_speed(speed_m_s, seconds, dt, start_chainage_m=params.length_m + 5.0)
+    return train.simulate(params, strategy, left, right, traj, dt, output_every=output_every)
 
 
 def tables(seconds: float = 120.0, seed: int = 1, strategies=STRATEGIES) -> dict[str, pd.DataFrame]:

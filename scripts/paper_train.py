@@ -27,21 +27,16 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from scipy import signal  # noqa: E402
 
-from models import road, train  # noqa: E402
+from models import train  # noqa: E402
 from models.control import STRATEGIES  # noqa: E402
+from pipeline.paper import PAPER_TABLE7 as TABLE7  # noqa: E402
+from pipeline.paper import TYRES as TABLE7_WHEELS  # noqa: E402
+from pipeline.paper import simulate_case  # noqa: E402
 
 TABLE3 = {  # point: (test f, test amplitude, paper simulation f, amplitude)
     "car1.front_aisle": (1.76, 0.25, 1.67, 0.29),
     "car1.rear_aisle": (2.16, 0.20, 2.27, 0.22),
 }
-TABLE7 = {  # strategy: right front, left front, right rear, left rear [N]
-    "passive": (6130.37, 5986.38, 4212.19, 4286.77),
-    "sh-add": (5189.49, 5124.45, 3993.22, 4010.30),
-    "gh-add": (5334.68, 5252.87, 4269.64, 4307.22),
-    "mixed-sh-gh": (5007.03, 4927.51, 3953.55, 3973.28),
-    "improved-sh-gh-add": (4669.01, 4597.94, 3512.42, 3537.48),
-}
-TABLE7_WHEELS = ("car1.axle1.right", "car1.axle1.left", "car1.axle2.right", "car1.axle2.left")
 DT = 1e-3
 
 
@@ -55,10 +50,7 @@ def amplitude_spectrum(x, fs, seg_s):
 
 
 def run_case(params, strategy, speed, duration, seed, every=5):
-    length = params.length_m + speed * duration + 50.0
-    left, right = road.two_tracks(length, 0.05, "B", seed=seed, track_m=params.track_m)
-    traj = train.constant_speed(speed, duration, DT, start_chainage_m=params.length_m + 5.0)
-    return train.simulate(params, strategy, left, right, traj, DT, output_every=every)
+    return simulate_case(strategy, duration, seed, DT, params, speed_m_s=speed, output_every=every)
 
 
 def table3(params, duration, seeds):
