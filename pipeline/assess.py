@@ -147,18 +147,28 @@ def segment_wheel_loads(wheel_chainage: np.ndarray, tyre_force_dynamic: np.ndarr
     if wc.shape != f.shape or wc.shape[0] != len(wheel_names):
         raise ValueError(f"wheel_chainage {wc.shape} and tyre_force_dynamic {f.shape} must both "
                          f"be wheels ({len(wheel_names)}) x samples")
+    if np.any(np.diff(wc, axis=1) < 0):
+        raise ValueError("wheel_chainage must not decrease in time")
     ds = np.diff(wc, axis=1, append=wc[:, -1:])
     ds = np.clip(ds, 0.0, None)
+    starts = np.array([s.chainage_start_m for s in segments])
+    ends = np.array([s.chainage_end_m for s in segments])
     rows = []
     for w, name in enumerate(wheel_names):
-        for s in segments:
-            sel = (wc[w] >= s.chainage_start_m) & (wc[w] < s.chainage_end_m)
-            dist = ds[w, sel].sum()
+        # chainage never decreases, so each segment is one slice of the samples
+        lo = np.searchsorted(wc[w], starts, side="left")
+        hi = np.searchsorted(wc[w], ends, side="left")
+        static = float(static_wheel_load[w])
+        for s, i0, i1 in zip(segments, lo, hi):
+            d = ds[w, i0:i1]
+            dist = d.sum()
             if dist <= 0.5 * s.length_m:
                 continue  # the wheel did not run over most of this segment
-            rms = math.sqrt(float(np.sum(f[w, sel] ** 2 * ds[w, sel]) / dist))
-            mx = float(np.max(f[w, sel][ds[w, sel] > 0])) if np.any(ds[w, sel] > 0) else 0.0
-            static = float(static_wheel_load[w])
+            fw = f[w, i0:i1]
+            # np.sum, not np.dot: BLAS may sum in another order in another process, and a
+            # re-run must give identical bytes
+            rms = math.sqrt(float(np.sum(fw * fw * d)) / dist)
+            mx = float(np.max(fw[d > 0]))
             rows.append((s.id, name, static / 1e3, rms / 1e3, mx / 1e3, rms / static))
     return pd.DataFrame(rows, columns=["segment_id", "wheel", "static_load_kn",
                                        "rms_dynamic_load_kn", "max_dynamic_load_kn", "dlc"])
@@ -444,11 +454,32 @@ def run_vehicle(route_dir, pattern: str, strategy: str, trip: int,
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     wl = segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
                              res.static_wheel_load, cfg.segments)
-    cf = comfort_rows(res.floor_acceleration, fs, res.floor_point_names)
-    sp = spectra_rows(res.floor_acceleration, fs, res.floor_point_names)
+    floor = res.floor_acceleration[:, :fft_length(res.floor_acceleration.shape[1])]
+    cf = comfort_rows(floor, fs, res.floor_point_names)
+    sp = spectra_rows(floor, fs, res.floor_point_names)
     tag = dict(pattern=pattern, strategy=strategy, seed=int(trip))
     return {"wheel_loads": _front(wl, tag), "comfort": _front(cf, tag),
             "spectra": _front(sp, {"pattern": pattern, "strategy": strategy, "seed": int(trip)})}
+
+
+def fft_length(n: int) -> int:
+    """The largest m <= n whose prime factors are 2, 3, 5 or 7.
+
+    Comfort weighting and band rms work on the FFT of the whole record; a record length with a
+    large prime factor makes that FFT some 20 times slower. The comfort record of a trip is its
+    first ``fft_length(n)`` samples: this drops under 0.3 % of a 10-minute trip (at most about
+    2 s at 200 Hz), at its end.
+    """
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n!r}")
+    for m in range(n, 0, -1):
+        k = m
+        for p in (2, 3, 5, 7):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+    return 1  # pragma: no cover
 
 
 def _front(df: pd.DataFrame, tag: dict) -> pd.DataFrame:
