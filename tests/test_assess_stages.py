@@ -119,6 +119,7 @@ def test_measured_profile_csv(tmp_path):
     assert left.chainage[0] == pytest.approx(-60.0) and left.dx == pytest.approx(0.05)
     np.testing.assert_allclose(right.elevation, 2e-3 * np.cos(right.chainage), atol=1e-12)
     bad = pd.read_csv(tmp_path / "profile.csv")
+    bad["right_m"] = bad["right_m"].astype(object)
     bad.loc[7, "right_m"] = "x"
     bad.to_csv(tmp_path / "bad.csv", index=False)
     with pytest.raises(ValueError, match=r"bad\.csv: line 9: field 'right_m'"):
