@@ -69,15 +69,20 @@ def main(argv=None):
     print(f"3 cars, 12 controlled corners, 21 coordinates, 2 joints; {args.seconds:g} s at 1 kHz, "
           f"60 km/h class B, output every {args.output_every} steps, best of {args.repeats}")
     print(f"{'strategy':20s} {'ns/step':>9s} {'x real time':>12s} {'switches/s':>11s}")
-    rtf = {}
-    for s in control.STRATEGIES:
-        best = np.inf
-        for _ in range(args.repeats):
+    # round-robin over strategies, so that a burst of load from a neighbour on a shared
+    # machine costs one run of each strategy rather than all repeats of one
+    best = {s: np.inf for s in control.STRATEGIES}
+    switches = {}
+    for _ in range(args.repeats):
+        for s in control.STRATEGIES:
             t0 = time.perf_counter()
             r = train.simulate(params, s, left, right, traj, dt, output_every=args.output_every)
-            best = min(best, time.perf_counter() - t0)
-        rtf[s] = args.seconds / best
-        print(f"{s:20s} {best / (n - 1) * 1e9:9.0f} {rtf[s]:12.0f} {r.switches_per_second:11.1f}")
+            best[s] = min(best[s], time.perf_counter() - t0)
+            switches[s] = r.switches_per_second
+    rtf = {}
+    for s in control.STRATEGIES:
+        rtf[s] = args.seconds / best[s]
+        print(f"{s:20s} {best[s] / (n - 1) * 1e9:9.0f} {rtf[s]:12.0f} {switches[s]:11.1f}")
     el = np.inf
     for _ in range(args.repeats):
         t0 = time.perf_counter()
