@@ -229,7 +229,13 @@ def _ensure_api() -> None:
 def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seeds=None,
         runner="process", dask_address=None, workers=None, run_id=None, report=True,
         use_cache=True) -> str:
-    """Run the flow with the chosen task runner (the CLI's ``run``)."""
+    """Run the flow with the chosen task runner (the CLI's ``run``).
+
+    The inputs are checked first (:func:`pipeline.assess.prepare`): bad input raises before a
+    Prefect server starts or anything is written. A scheduled run, which calls the flow itself,
+    records a failure of that check as a failed run instead.
+    """
+    assess.prepare(route_dir, strategies, years, seeds)
     _ensure_api()
     f = assess_route.with_options(task_runner=make_task_runner(runner, dask_address, workers))
     return f(route_dir=str(route_dir), out_dir=str(out_dir), strategies=list(strategies),

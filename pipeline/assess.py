@@ -354,10 +354,13 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
     seeds : int, optional
         Sample trips per pattern; default the route's ``sumo.sample_trips``.
     """
-    from pipeline import timetable
+    from pipeline import timetable, traffic
     from pipeline.config import load_route
 
     cfg = load_route(route_dir)
+    # the traffic stage's own checks of [sumo] (train limits, demand, route edges, stops on the
+    # built network), here so that a bad value stops the run before any task is fanned out
+    traffic.route_geometry(cfg.path)
     strategies = check_strategies(strategies)
     years = tuple(int(y) for y in (years or cfg.horizons_years))
     if any(y < 1 for y in years):

@@ -390,7 +390,10 @@ def load_sumo_config(route: str | os.PathLike[str]) -> SumoConfig:
         raise TrafficConfigError(
             f"{toml_path} [sumo.train]: unknown key(s) {', '.join(bad)} (allowed: {', '.join(sorted(allowed))})"
         )
-    train = TrainVehicleType(**{k: train_table[k] for k in train_table})
+    try:
+        train = TrainVehicleType(**{k: train_table[k] for k in train_table})
+    except TrafficConfigError as exc:  # the dataclass names the field; say which file
+        raise TrafficConfigError(f"{where}: {exc}") from None
 
     demand_rows = sumo.get("demand", [])
     if not isinstance(demand_rows, list):

@@ -111,6 +111,15 @@ def test_config_errors_name_file_and_field(tmp_path):
         load_route(route)
 
 
+def test_prepare_stops_on_a_bad_train_limit_before_any_simulation(tmp_path):
+    route = tmp_path / "r"
+    shutil.copytree(DEMO, route)
+    toml = route / "route.toml"
+    toml.write_text(toml.read_text().replace("accel_m_s2 = 1.0 ", "accel_m_s2 = -1.0", 1))
+    with pytest.raises(ValueError, match=r"route\.toml \[sumo\]: train\.accel_m_s2 must be > 0, got -1\.0"):
+        assess.prepare(route)
+
+
 def test_measured_profile_csv(tmp_path):
     x = np.arange(-60.0, 4260.0, 0.05)
     pd.DataFrame({"chainage_m": x, "left_m": 1e-3 * np.sin(x), "right_m": 2e-3 * np.cos(x)}

@@ -164,12 +164,26 @@ def test_flow_failure_in_a_task_records_failed_run(route, tmp_path, prefect_serv
     shutil.copytree(route, bad)
     toml = bad / "route.toml"
     toml.write_text(toml.read_text().replace('"EB3"', '"EB3X"', 1))
+    # the flow itself, as a scheduled deployment runs it (``run`` checks the inputs before)
     with pytest.raises(Exception, match="EB3X"):
-        assess_flow.run(bad, tmp_path / "out", strategies=["passive"], seeds=1,
-                        run_id="bad-run", report=False, use_cache=False)
+        assess_flow.assess_route(str(bad), str(tmp_path / "out"), strategies=["passive"],
+                                 seeds=1, run_id="bad-run", report=False, use_cache=False)
     runs = datasets.read(tmp_path / "out", "runs", route="small", run_id="bad-run")
     assert runs.status.tolist() == ["failed"] and "EB3X" in runs.error.iloc[0]
     assert not (tmp_path / "out" / "datasets" / "damage").exists()
+
+
+def test_run_on_bad_input_fails_before_writing_anything(route, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(route, bad)
+    toml = bad / "route.toml"
+    toml.write_text(toml.read_text().replace('"EB3"', '"EB3X"', 1))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "flows.cli", "run", str(bad), "--out", str(out)],
+                       capture_output=True, text=True, timeout=240)
+    assert r.returncode == 2
+    assert "route.toml" in r.stderr and "EB3X" in r.stderr
+    assert not out.exists()
 
 
 def test_serve_registers_scheduled_deployment(route, prefect_server):
