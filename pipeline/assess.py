@@ -365,14 +365,14 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
     seeds : int, optional
         Sample trips per pattern; default the route's ``sumo.sample_trips``.
     """
-    from pipeline import timetable, traffic
+    from pipeline import checks, timetable, traffic
     from pipeline.config import load_route
 
     cfg = load_route(route_dir)
     tt = cfg.timetable
     # the traffic stage's own checks of [sumo] (route edges and stops on the built network),
     # here so that a bad value stops the run before any task is fanned out
-    traffic.route_geometry(cfg.sumo)
+    geometry = traffic.route_geometry(cfg.sumo)
     strategies = check_strategies(strategies)
     years = tuple(int(y) for y in (years or tt.horizons_years))
     if any(y < 1 for y in years):
@@ -390,15 +390,26 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
                                          day_types=tt.day_types, time_bands=tt.time_bands)
     pattern_passes = passes[passes["pattern"] != "all"][["pattern", "horizon_years", "passes"]]
     patterns = patterns[patterns["trips_per_year"] > 0].reset_index(drop=True)
-    demand = {(d.day_type, d.band): d.vehicles_per_hour for d in cfg.sumo.demand}
+    # the parts against each other: trips in bands, stops on the route in order, segments
+    checks.check_time_bands(cfg, *timetable.unassigned(
+        feed, tt.route_id, tt.direction_id, tt.start_date, tt.day_types, tt.time_bands,
+        years=max(years)))
+    names = dict(zip(feed.stops["stop_id"].astype(str), feed.stops["stop_name"].astype(str))) \
+        if "stop_name" in feed.stops else {}
+    checks.check_served_stops(cfg, geometry, dwells, names)
+    checks.check_stop_order(cfg, geometry, dwells)
+    checks.check_segments(cfg, geometry)
+    demand = {(d.day_type, d.band): d.vehicles_per_hour or 0.0 for d in cfg.sumo.demand}
     jobs = []
     for row in patterns.itertuples():
         d = dwells[dwells["pattern"] == row.pattern]
         dwell = {str(k): float(v) for k, v in zip(d["stop_id"], d["dwell_s"])}
         vph = demand.get((row.day_type, row.band))
         if vph is None:
-            raise InputError(f"{cfg.path}: field 'sumo.demand': no entry for day_type "
-                             f"{row.day_type!r}, band {row.band!r} (pattern {row.pattern})")
+            have = ", ".join(f"{a}/{b}" for a, b in demand) or "none"
+            raise InputError(f"{cfg.path}: field 'sumo.demand': no [[sumo.demand]] entry for "
+                             f"day_type {row.day_type!r}, band {row.band!r} (pattern "
+                             f"{row.pattern} has trips; entries: {have})")
         for k in range(seeds):
             jobs.append(dict(pattern=row.pattern, day_type=row.day_type, band=row.band,
                              vehicles_per_hour=float(vph), dwell_s=dwell, trip=k,

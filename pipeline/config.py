@@ -130,6 +130,9 @@ TRAIN_VEHICLE_KEYS = (
 DAMAGE_MODELS = ("mepdg", "paper-layered", "paper")
 """Distress models a route can run (:mod:`models.distress`)."""
 
+BACKGROUND_MODELS = ("arterial", "random", "routes")
+"""Background traffic models of ``[sumo] background`` (:mod:`pipeline.demand`)."""
+
 VEHICLE_PRESETS = ("paper",)
 """Presets of ``[vehicle] preset``: ``paper`` is :meth:`models.train.TrainParams.from_paper`."""
 
@@ -204,11 +207,16 @@ SCHEMA = Table("", "route.toml", (
         ), array=True, min_items=1),
     )),
     Table("sumo", "the SUMO network, the train as a SUMO vehicle and background traffic", (
-        Key("nodes", "file", "plain-XML nodes file (netconvert --node-files)"),
-        Key("edges", "file", "plain-XML edges file (netconvert --edge-files)"),
+        Key("net", "file", "a built SUMO network (.net.xml or .net.xml.gz, e.g. from OSM by "
+            "netconvert); instead of nodes/edges", default=None),
+        Key("nodes", "file", "plain-XML nodes file (netconvert --node-files); with edges, "
+            "instead of net", default=None),
+        Key("edges", "file", "plain-XML edges file (netconvert --edge-files)", default=None),
         Key("additional", "file", "additional file with the <busStop>s, ids = GTFS stop_ids"),
-        Key("connections", "file", "plain-XML connections file (optional)", default=None),
-        Key("tll", "file", "plain-XML traffic-light programs (optional)", default=None),
+        Key("connections", "file", "plain-XML connections file (optional, with nodes/edges)",
+            default=None),
+        Key("tll", "file", "plain-XML traffic-light programs (optional, with nodes/edges)",
+            default=None),
         Key("route_edges", "str-list", "SUMO edge ids the train drives, first to last"),
         Key("step_length_s", "float", "SUMO simulation step", "s", 0.5, 0, 5, True),
         Key("sample_trips", "int", "sample trips (seeds) per service pattern", "", 1, 1, 1000),
@@ -218,15 +226,27 @@ SCHEMA = Table("", "route.toml", (
             90.0, 0),
         Key("max_trip_s", "float", "a trip longer than this is reported as stuck", "s", 1800.0,
             0, None, True),
+        Key("max_signal_wait_s", "float", "a signal holding the train longer than this is an "
+            "error of validate's smoke run (the network's signal plan)", "s", 180.0, 0, None,
+            True),
+        Key("background", "str", "background traffic model: arterial (the corridor's two ends "
+            "and cross streets), random (SUMO randomTrips + duarouter, passenger class), routes "
+            "(your own .rou.xml per band); default arterial for nodes/edges, random for net",
+            "", None, choices=BACKGROUND_MODELS),
         Key("cross_street_share", "float",
-            "each cross street adds this share of the arterial demand", "", 0.1, 0),
+            "background arterial: each cross street adds this share of the demand", "", 0.1, 0),
+        Key("fringe_factor", "float", "background random: weight of trips starting and ending "
+            "at the network's fringe (randomTrips --fringe-factor)", "", 5.0, 1),
         Table("train", "the train as a SUMO vehicle type (Krauss)", TRAIN_VEHICLE_KEYS,
               required=False),
         Table("demand", "background traffic per day type and band", (
             Key("day_type", "str", "a [[timetable.day_types]] name"),
             Key("band", "str", "a [[timetable.time_bands]] name"),
             Key("vehicles_per_hour", "float",
-                "cars entering the arterial at each of its two ends", "veh/h", REQUIRED, 0),
+                "arterial: cars entering at each of the corridor's two ends; random: car trips "
+                "started per hour in the whole network", "veh/h", None, 0),
+            Key("routes", "file", "background routes: a SUMO .rou.xml (vehicles, flows) for "
+                "the simulation's [0, warmup + window + 2 x max_trip] s", default=None),
         ), array=True, required=False),
     )),
     Table("vehicle", "the multibody train simulated on the road", (
@@ -336,11 +356,17 @@ class TrainVehicleType:
 
 @dataclass(frozen=True)
 class DemandBand:
-    """Background traffic of one day type and time band [veh/h at each end of the arterial]."""
+    """Background traffic of one day type and time band.
+
+    ``vehicles_per_hour`` [veh/h] is read by the ``arterial`` model (cars entering at each of
+    the corridor's two ends) and the ``random`` model (car trips started per hour in the whole
+    network); ``routes`` is the user's own route file of the ``routes`` model.
+    """
 
     day_type: str
     band: str
-    vehicles_per_hour: float
+    vehicles_per_hour: float | None = None
+    routes: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -349,8 +375,8 @@ class SumoConfig:
 
     route_toml: Path
     name: str
-    nodes: Path
-    edges: Path
+    nodes: Path | None
+    edges: Path | None
     additional: Path
     connections: Path | None
     tll: Path | None
@@ -363,25 +389,34 @@ class SumoConfig:
     cross_street_share: float
     train: TrainVehicleType
     demand: tuple[DemandBand, ...]
+    net: Path | None = None
+    background: str = "arterial"
+    fringe_factor: float = 5.0
+    max_signal_wait_s: float = 180.0
 
     @property
     def route_dir(self) -> Path:
         return self.route_toml.parent
 
-    def vehicles_per_hour(self, day_type: str, band: str) -> float:
-        """Background demand [veh/h] of a day type and band, from ``[[sumo.demand]]``."""
+    def demand_of(self, day_type: str, band: str) -> DemandBand:
+        """The ``[[sumo.demand]]`` entry of a day type and band."""
         for d in self.demand:
             if d.day_type == day_type and d.band == band:
-                return d.vehicles_per_hour
+                return d
         have = ", ".join(f"{d.day_type}/{d.band}" for d in self.demand) or "none"
         raise ConfigError(
             f"{self.route_toml}: no [[sumo.demand]] entry for day_type={day_type!r}, "
             f"band={band!r} (entries: {have})")
 
+    def vehicles_per_hour(self, day_type: str, band: str) -> float:
+        """Background demand [veh/h] of a day type and band (0 for the routes model)."""
+        return self.demand_of(day_type, band).vehicles_per_hour or 0.0
+
     def files(self) -> list[Path]:
-        """The network input files, in a fixed order."""
-        return [p for p in (self.nodes, self.edges, self.additional, self.connections, self.tll)
-                if p is not None]
+        """The network and demand input files, in a fixed order."""
+        files = [p for p in (self.net, self.nodes, self.edges, self.additional,
+                             self.connections, self.tll) if p is not None]
+        return files + [d.routes for d in self.demand if d.routes is not None]
 
 
 @dataclass(frozen=True)
@@ -822,6 +857,15 @@ def _sumo(r: _Reader, s: dict, name: str, tt: TimetableConfig,
         train = TrainVehicleType(**{**s["train"], "mass_kg": mass})
     except ConfigError as exc:
         raise ConfigError(f"{r.path}: field 'sumo.{exc}'") from None
+    if s["net"] is not None:
+        for k in ("nodes", "edges", "connections", "tll"):
+            if s[k] is not None:
+                r.fail(f"sumo.{k}", "is a netconvert input; with sumo.net (a built network) "
+                                    "leave nodes, edges, connections and tll out")
+    elif s["nodes"] is None or s["edges"] is None:
+        r.fail("sumo.net", "is missing: give a built network (net = \"city.net.xml\") or the "
+                           "plain-XML nodes and edges files")
+    background = s["background"] or ("random" if s["net"] is not None else "arterial")
     dnames = [d.name for d in tt.day_types]
     bnames = [b.name for b in tt.time_bands]
     demand = []
@@ -835,14 +879,30 @@ def _sumo(r: _Reader, s: dict, name: str, tt: TimetableConfig,
         if (d["day_type"], d["band"]) in seen:
             r.fail(w, f"a second entry for day_type {d['day_type']!r}, band {d['band']!r}")
         seen.add((d["day_type"], d["band"]))
-        demand.append(DemandBand(d["day_type"], d["band"], d["vehicles_per_hour"]))
+        if background == "routes":
+            if d["routes"] is None:
+                r.fail(f"{w}.routes", "is missing: sumo.background = \"routes\" reads each "
+                                      "band's background from its own .rou.xml")
+            if d["vehicles_per_hour"] is not None:
+                r.fail(f"{w}.vehicles_per_hour", "is not used by sumo.background = "
+                                                 "\"routes\" (the routes file is the demand)")
+        else:
+            if d["vehicles_per_hour"] is None:
+                r.fail(f"{w}.vehicles_per_hour", f"is missing (a number >= 0 veh/h required "
+                                                 f"by sumo.background = \"{background}\")")
+            if d["routes"] is not None:
+                r.fail(f"{w}.routes", f"is only read with sumo.background = \"routes\" "
+                                      f"(here {background!r})")
+        demand.append(DemandBand(d["day_type"], d["band"], d["vehicles_per_hour"], d["routes"]))
     return SumoConfig(
         route_toml=r.path, name=name, nodes=s["nodes"], edges=s["edges"],
         additional=s["additional"], connections=s["connections"], tll=s["tll"],
         route_edges=tuple(s["route_edges"]), step_length_s=s["step_length_s"],
         sample_trips=s["sample_trips"], warmup_s=s["warmup_s"],
         depart_window_s=s["depart_window_s"], max_trip_s=s["max_trip_s"],
-        cross_street_share=s["cross_street_share"], train=train, demand=tuple(demand))
+        cross_street_share=s["cross_street_share"], train=train, demand=tuple(demand),
+        net=s["net"], background=background, fringe_factor=s["fringe_factor"],
+        max_signal_wait_s=s["max_signal_wait_s"])
 
 
 def _vehicle(r: _Reader, v: dict) -> VehicleConfig:

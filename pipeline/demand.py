@@ -1,13 +1,33 @@
 """Background traffic and the route file of one SUMO trip: who drives where, and the train.
 
-Background traffic: SUMO passenger cars (Krauss, SUMO's documented defaults) generated from the
-seed as Poisson arrivals. ``vehicles_per_hour`` of ``[[sumo.demand]]`` enter the arterial at each
-of its two ends (the directional arterial flow); each cross street adds ``cross_street_share``
-of that. Destinations follow the same weights (gravity model), routes are shortest paths.
+Background traffic is SUMO passenger cars (vClass ``passenger``, Krauss, SUMO's documented
+defaults, :data:`CAR_VTYPE`). ``[sumo] background`` picks one of three models:
+
+``arterial`` (default for plain-XML corridors such as the demo)
+    Poisson arrivals drawn from the seed: ``vehicles_per_hour`` of ``[[sumo.demand]]`` enter
+    the corridor at each of its two ends (the directional arterial flow); each cross street adds
+    ``cross_street_share`` of that. Destinations follow the same weights (gravity model), routes
+    are sumolib's shortest paths for the passenger class, between fringe edges cars may use.
+``random`` (default for a built network, ``[sumo] net``)
+    SUMO's ``randomTrips.py`` with ``--validate`` (trips routed by ``duarouter``; unroutable
+    ones dropped): ``vehicles_per_hour`` car trips per hour over the whole network
+    (``--insertion-rate``), between edges that allow passenger cars (``--vclass passenger``),
+    trips starting and ending at the fringe weighted by ``fringe_factor``, seeded per trip.
+``routes``
+    The band's own SUMO route file (``[[sumo.demand]] routes``: vehicles, flows, or routes a
+    user built with routeSampler from counts), passed to SUMO as it is. ``validate`` routes it
+    with ``duarouter`` to check every vehicle's edges and class.
+
+No model routes on its own: paths come from sumolib or duarouter, with vehicle-class
+permissions, so no car is ever inserted on a footway, a service road closed to cars or tram
+track.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,10 +36,11 @@ from typing import Any
 import numpy as np
 
 from pipeline.config import SumoConfig, TrainVehicleType
-from pipeline.sumo_network import TrafficConfigError, read_net
+from pipeline.sumo_network import TRAIN_VCLASS, TrafficConfigError, read_net, sumo_binary
 
-__all__ = ["CAR_TYPE_ID", "CAR_VTYPE", "TRAIN_ID", "TRAIN_TYPE_ID", "background_vehicles",
-           "od_table", "routes_xml", "sumo_attributes"]
+__all__ = ["CAR_TYPE_ID", "CAR_VCLASS", "CAR_VTYPE", "TRAIN_ID", "TRAIN_TYPE_ID",
+           "background_vehicles", "check_routes_file", "od_table", "random_background",
+           "routes_xml", "sumo_attributes", "sumo_tools_dir"]
 
 TRAIN_ID = "train"
 TRAIN_TYPE_ID = "art"
@@ -39,7 +60,7 @@ def sumo_attributes(train: TrainVehicleType) -> dict[str, str]:
     """
     return {
         "id": TRAIN_TYPE_ID,
-        "vClass": "bus",
+        "vClass": TRAIN_VCLASS,
         "carFollowModel": "Krauss",
         "length": f"{train.length_m:g}",
         "width": f"{train.width_m:g}",
@@ -60,8 +81,11 @@ def sumo_attributes(train: TrainVehicleType) -> dict[str, str]:
 
 #: Background car type: SUMO's documented passenger-car defaults, written out so that results
 #: do not change if SUMO's built-in defaults do (sumo.dlr.de/docs/Vehicle_Type_Parameter_Defaults).
+CAR_VCLASS = "passenger"
+"""SUMO vehicle class of background cars."""
+
 CAR_VTYPE = {
-    "id": CAR_TYPE_ID, "vClass": "passenger", "carFollowModel": "Krauss", "length": "5",
+    "id": CAR_TYPE_ID, "vClass": CAR_VCLASS, "carFollowModel": "Krauss", "length": "5",
     "minGap": "2.5", "accel": "2.6", "decel": "4.5", "emergencyDecel": "9", "sigma": "0.5",
     "tau": "1", "speedFactor": "normc(1,0.1,0.2,2)",
 }
@@ -76,7 +100,8 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
     """Background routes and their hourly rates per unit of ``vehicles_per_hour``.
 
     Vehicles enter on the edges leaving fringe nodes (nodes with one neighbour) and leave on
-    the edges reaching them. The fringe nodes at the two ends of the route weigh 1, the others
+    the edges reaching them, among the edges passenger cars may use; paths are sumolib's
+    shortest paths for the passenger class. The fringe nodes at the two ends of the route weigh 1, the others
     (cross streets) ``cross_street_share``; a fringe node emits ``weight x vehicles_per_hour``
     vehicles per hour. A destination is drawn among the other fringe nodes with the same
     weights (a gravity model), and the vehicle takes the shortest path.
@@ -96,8 +121,10 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
         neighbours.discard(node.getID())
         if len(neighbours) == 1:
             fringe[node.getID()] = (
-                [e for e in node.getOutgoing() if e.getFunction() != "internal"],
-                [e for e in node.getIncoming() if e.getFunction() != "internal"],
+                [e for e in node.getOutgoing()
+                 if e.getFunction() != "internal" and e.allows(CAR_VCLASS)],
+                [e for e in node.getIncoming()
+                 if e.getFunction() != "internal" and e.allows(CAR_VCLASS)],
             )
     weight = {n: 1.0 if n in (first, last) else cfg.cross_street_share for n in fringe}
     table = []
@@ -109,14 +136,15 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
         for entry in fringe[o][0]:
             for d in dests:
                 for exit_edge in fringe[d][1]:
-                    path, _ = net.getShortestPath(entry, exit_edge)
+                    path, _ = net.getShortestPath(entry, exit_edge, vClass=CAR_VCLASS)
                     if path:
                         rate = (weight[o] / len(fringe[o][0])
                                 * weight[d] / total / len(fringe[d][1]))
                         table.append((rate, tuple(e.getID() for e in path)))
     if not table:
         raise TrafficConfigError(
-            f"{cfg.edges}: no background routes between the network's fringe edges"
+            f"{cfg.net or cfg.edges}: no background routes for passenger cars between the "
+            "network's fringe edges (sumo.background = \"arterial\")"
         )
     return tuple(table)
 
@@ -134,9 +162,11 @@ def background_vehicles(od: Sequence[tuple[float, tuple[str, ...]]], vehicles_pe
 
 
 def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
-                served: Sequence[tuple[str, float]]) -> str:
+                served: Sequence[tuple[str, float]], depart_lane: int = 0) -> str:
+    """The route file of one trip: the train (and the arterial model's cars, if any)."""
     root = ET.Element("routes")
-    ET.SubElement(root, "vType", CAR_VTYPE)
+    if od:
+        ET.SubElement(root, "vType", CAR_VTYPE)
     ET.SubElement(root, "vType", sumo_attributes(cfg.train))
     for i, (_, edges) in enumerate(od):
         ET.SubElement(root, "route", id=f"bg{i}", edges=" ".join(edges))
@@ -144,7 +174,8 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
 
     def add_train() -> None:
         veh = ET.SubElement(root, "vehicle", id=TRAIN_ID, type=TRAIN_TYPE_ID,
-                            depart=f"{train_depart_s:.2f}", departLane="0", departPos="base",
+                            depart=f"{train_depart_s:.2f}", departLane=str(depart_lane),
+                            departPos="base",
                             departSpeed="0", arrivalPos="max")
         ET.SubElement(veh, "route", edges=" ".join(cfg.route_edges))
         for stop_id, dwell in served:
@@ -161,3 +192,100 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
 
+
+
+# --------------------------------------------------------------------------------------------
+# SUMO's tools: randomTrips + duarouter, and checking a user's routes
+# --------------------------------------------------------------------------------------------
+
+
+def sumo_tools_dir() -> Path:
+    """SUMO's ``tools`` folder (``$SUMO_HOME/tools``; the eclipse-sumo wheel sets SUMO_HOME)."""
+    sumo_binary("sumo")  # imports the wheel, which sets SUMO_HOME and PROJ_DATA
+    home = os.environ.get("SUMO_HOME")
+    tools = Path(home) / "tools" if home else None
+    if tools is None or not (tools / "randomTrips.py").is_file():
+        raise TrafficConfigError(f"SUMO's tools not found (SUMO_HOME={home!r}); install "
+                                 "eclipse-sumo or set SUMO_HOME to a SUMO with its tools")
+    return tools
+
+
+def _car_vtype_file(folder: Path) -> Path:
+    path = folder / "car.vtype.xml"
+    root = ET.Element("additional")
+    ET.SubElement(root, "vType", CAR_VTYPE)
+    path.write_text(ET.tostring(root, encoding="unicode"), encoding="utf-8")
+    return path
+
+
+def _tail(proc: subprocess.CompletedProcess, n: int = 12) -> str:
+    lines = [ln for ln in (proc.stderr + "\n" + proc.stdout).splitlines()
+             if ln.strip() and "proj.db" not in ln]
+    return "\n  ".join(lines[-n:])
+
+
+def random_background(cfg: SumoConfig, net_file: Path, vehicles_per_hour: float,
+                      horizon_s: float, seed: int, folder: Path) -> Path | None:
+    """Random car trips over the network, routed and validated by SUMO's own tools.
+
+    Runs ``randomTrips.py --validate`` (which routes every trip with ``duarouter`` and drops
+    those it cannot route) for passenger cars: ``vehicles_per_hour`` trips per hour
+    (``--insertion-rate``) departing in ``[0, horizon_s)``, at least 300 m long, starting and
+    ending on edges that allow passenger cars (``--vclass passenger``), fringe edges weighted by
+    ``cfg.fringe_factor``. Same seed, same trips.
+
+    Returns
+    -------
+    Path or None
+        The route file (``<folder>/background.rou.xml``, with the car vType), or None for a
+        demand of 0 veh/h.
+    """
+    if vehicles_per_hour <= 0:
+        return None
+    tools = sumo_tools_dir()
+    out = folder / "background.rou.xml"
+    cmd = [
+        sys.executable, str(tools / "randomTrips.py"), "--net-file", str(net_file),
+        "--output-trip-file", str(folder / "background.trips.xml"), "--route-file", str(out),
+        "--seed", str(int(seed) % 2**31), "--begin", "0", "--end", f"{horizon_s:.1f}",
+        "--insertion-rate", f"{vehicles_per_hour:g}", "--vclass", CAR_VCLASS,
+        "--trip-attributes", f'type="{CAR_TYPE_ID}" departLane="best" departSpeed="max"',
+        "--additional-files", str(_car_vtype_file(folder)), "--validate",
+        "--fringe-factor", f"{cfg.fringe_factor:g}", "--min-distance", "300",
+        "--prefix", "bg",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=folder)
+    if proc.returncode != 0 or not out.is_file():
+        raise TrafficConfigError(
+            f"SUMO randomTrips.py could not build background traffic on {net_file} "
+            f"(sumo.background = \"random\", {vehicles_per_hour:g} veh/h, exit "
+            f"{proc.returncode}):\n  {_tail(proc)}")
+    return out
+
+
+def check_routes_file(net_file: Path, routes: Path, where: str) -> int:
+    """Route a user's background file with ``duarouter``; the number of vehicles it holds.
+
+    Every vehicle, trip and flow must be routable on the network for its vehicle class.
+
+    Raises
+    ------
+    TrafficConfigError
+        duarouter's errors (they name the vehicle and the edge), or a file with no vehicle.
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="trackwear-duarouter-") as tmp:
+        out = Path(tmp) / "checked.rou.xml"
+        proc = subprocess.run(
+            [sumo_binary("duarouter"), "--net-file", str(net_file), "--route-files", str(routes),
+             "--output-file", str(out), "--no-step-log", "true", "--ignore-errors", "false",
+             "--repair", "false"], capture_output=True, text=True, cwd=tmp)
+        if proc.returncode != 0:
+            raise TrafficConfigError(f"{where}: {routes} is not routable on {net_file} "
+                                     f"(duarouter exit {proc.returncode}):\n  {_tail(proc)}")
+        root = ET.parse(out).getroot()
+    n = sum(1 for el in root if el.tag in ("vehicle", "trip", "flow"))
+    if n == 0:
+        raise TrafficConfigError(f"{where}: {routes} holds no <vehicle>, <trip> or <flow>")
+    return n

@@ -28,9 +28,9 @@ from models.errors import InputError, SimulationError
 from pipeline.atomic import atomic_write
 from pipeline.config import RouteConfig, SumoConfig, load_route
 
-__all__ = ["NETCONVERT_OPTIONS", "BusStop", "RouteGeometry", "TrafficConfigError",
+__all__ = ["NETCONVERT_OPTIONS", "TRAIN_VCLASS", "BusStop", "RouteGeometry", "Signal", "TrafficConfigError",
            "TrafficSimulationError", "as_sumo_config", "build_network", "route_geometry",
-           "stop_chainages", "sumo_binary", "sumo_version"]
+           "stop_chainages", "sumo_binary", "sumo_version", "train_lanes"]
 
 #: netconvert options always used; they are part of the network cache key.
 NETCONVERT_OPTIONS = (
@@ -114,7 +114,7 @@ def build_network(route: str | os.PathLike[str] | SumoConfig,
     Returns
     -------
     Path
-        The ``.net.xml`` file.
+        The ``.net.xml`` file; with ``[sumo] net`` (a built network) that file itself.
 
     Raises
     ------
@@ -123,6 +123,8 @@ def build_network(route: str | os.PathLike[str] | SumoConfig,
         netconvert's errors, which name the offending node or edge id.
     """
     cfg = as_sumo_config(route)
+    if cfg.net is not None:  # a built network ([sumo] net) is used as it is
+        return cfg.net
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
     inputs = _network_inputs(cfg)
@@ -169,8 +171,22 @@ class BusStop:
 
 
 @dataclasses.dataclass(frozen=True)
+class Signal:
+    """A signalised connection the train passes: the stop line is at ``chainage_m``."""
+
+    tls_id: str
+    junction: str
+    chainage_m: float
+
+
+@dataclasses.dataclass(frozen=True)
 class RouteGeometry:
     """Chainage frame of the route.
+
+    Chainage is defined once, here: the distance [m] along the lanes the train drives (its lane
+    on each route edge, see :func:`train_lanes`, plus the junction lanes between them), from
+    the start of its lane on the first route edge. ``route.toml`` segments, bus stops, the
+    trajectories and every dataset use it.
 
     Attributes
     ----------
@@ -183,12 +199,29 @@ class RouteGeometry:
         route, begins.
     stops : dict
         ``stop_id -> BusStop`` in route order, for every ``<busStop>`` in the additional file.
+    lanes : dict
+        ``edge -> lane id`` the train drives on each route edge.
+    signals : tuple of Signal
+        Signalised connections on the route, in order.
+    lane_changes : tuple of str
+        Route edges at whose end the train must change lanes to reach the next edge (SUMO then
+        makes that change; a guided line normally has none).
+    lane_length_m : dict
+        ``edge -> length [m]`` of the train's lane on each route edge.
     """
 
     route_edges: tuple[str, ...]
     length_m: float
     edge_start_m: dict[str, float]
     stops: dict[str, BusStop]
+    lanes: dict[str, str] = dataclasses.field(default_factory=dict)
+    signals: tuple[Signal, ...] = ()
+    lane_changes: tuple[str, ...] = ()
+    lane_length_m: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    def edge_end_m(self, edge: str) -> float:
+        """Chainage [m] at which the train's lane on a route edge ends."""
+        return self.edge_start_m[edge] + self.lane_length_m[edge]
 
 
 @lru_cache(maxsize=8)
@@ -231,33 +264,105 @@ def unknown_name(kind: str, value: str, known: Iterable[str], where: str, source
     )
 
 
+TRAIN_VCLASS = "bus"
+"""SUMO vehicle class of the train (its lanes must allow it)."""
+
+
+def _bus_lanes(edge) -> list:
+    return [ln for ln in edge.getLanes() if ln.allows(TRAIN_VCLASS)]
+
+
+def train_lanes(net, route_edges: tuple[str, ...], where: str) -> tuple[list, list, list[str]]:
+    """The lane the train drives on each route edge, and the connections between them.
+
+    The train keeps to the kerb-side lane its class may use: on each edge the rightmost lane
+    that allows ``bus`` (on OSM networks lane 0 is often a footway) and that continues, through
+    a connection, onto such a lane of the next edge, found backwards from the last edge so the
+    lanes form one connected path where the network allows it.
+
+    Returns
+    -------
+    lanes : list of sumolib lanes, one per route edge
+    connections : list of sumolib connections, one per consecutive pair
+    lane_changes : list of str
+        Edges at whose end no connected path exists from the lane taken, so the train must
+        change lanes on the edge (SUMO's strategic lane change does it).
+    """
+    edges = [net.getEdge(e) for e in route_edges]
+    for i, edge in enumerate(edges):
+        if not _bus_lanes(edge):
+            raise TrafficConfigError(
+                f"{where}: edge {edge.getID()!r} has no lane that allows vClass {TRAIN_VCLASS!r} "
+                f"(lanes allow: {'; '.join(' '.join(sorted(ln.getPermissions())) or '-' for ln in edge.getLanes())})")
+        if i + 1 < len(edges):
+            conns = [c for c in edge.getConnections(edges[i + 1])
+                     if c.getFromLane().allows(TRAIN_VCLASS) and c.getToLane().allows(TRAIN_VCLASS)]
+            if not conns:
+                nxt = edges[i + 1]
+                raise TrafficConfigError(
+                    f"{where}: no connection from edge {edge.getID()!r} to the next edge "
+                    f"{nxt.getID()!r} for vClass {TRAIN_VCLASS!r} (at junction "
+                    f"{edge.getToNode().getID()!r}); consecutive route edges must be connected")
+    # backwards: lanes of each edge from which the rest of the route is reachable lane by lane
+    ok: list[set] = [set() for _ in edges]
+    ok[-1] = {ln.getID() for ln in _bus_lanes(edges[-1])}
+    for i in range(len(edges) - 2, -1, -1):
+        for c in edges[i].getConnections(edges[i + 1]):
+            if c.getToLane().getID() in ok[i + 1] and c.getFromLane().allows(TRAIN_VCLASS):
+                ok[i].add(c.getFromLane().getID())
+    lanes, conns, changes = [], [], []
+    current = None
+    for i, edge in enumerate(edges):
+        candidates = [ln for ln in _bus_lanes(edge) if ln.getID() in ok[i]] or _bus_lanes(edge)
+        if current is None or current.getEdge() is not edge:
+            current = candidates[0]
+        lanes.append(current)
+        if i + 1 == len(edges):
+            break
+        nxt_ok = ok[i + 1]
+        own = [c for c in edge.getConnections(edges[i + 1]) if c.getFromLane() is current
+               and c.getToLane().allows(TRAIN_VCLASS)]
+        own.sort(key=lambda c: (c.getToLane().getID() not in nxt_ok, c.getToLane().getIndex()))
+        if own:
+            conns.append(own[0])
+            current = own[0].getToLane()
+        else:  # the lane taken does not continue: change lanes on this edge
+            changes.append(edge.getID())
+            alt = [c for c in edge.getConnections(edges[i + 1])
+                   if c.getFromLane().allows(TRAIN_VCLASS) and c.getToLane().allows(TRAIN_VCLASS)]
+            alt.sort(key=lambda c: (c.getToLane().getID() not in nxt_ok, c.getFromLane().getIndex()))
+            conns.append(alt[0])
+            current = alt[0].getToLane()
+    return lanes, conns, changes
+
+
 def geometry_on(cfg: SumoConfig, net_file: Path) -> RouteGeometry:
     net = read_net(str(net_file))
     where = f"{cfg.route_toml} [sumo] route_edges"
+    source = f"the network {cfg.net}" if cfg.net is not None else f"the network built from {cfg.edges}"
     normal = [e.getID() for e in net.getEdges(withInternal=False)]
     for edge_id in cfg.route_edges:
         if not net.hasEdge(edge_id) or net.getEdge(edge_id).getFunction() == "internal":
-            raise unknown_name("edge", edge_id, normal, where, f"the network built from {cfg.edges}")
-    starts: dict[str, float] = {}
-    pos = 0.0
-    lane_index = 0  # the train keeps to the kerb lane
-    for i, edge_id in enumerate(cfg.route_edges):
-        edge = net.getEdge(edge_id)
-        if edge_id in starts:
+            raise unknown_name("edge", edge_id, normal, where, source)
+    seen = set()
+    for edge_id in cfg.route_edges:
+        if edge_id in seen:
             raise TrafficConfigError(f"{where}: edge {edge_id!r} appears twice; the route must not loop")
+        seen.add(edge_id)
+    lanes, conns, changes = train_lanes(net, cfg.route_edges, where)
+    starts: dict[str, float] = {}
+    lengths: dict[str, float] = {}
+    signals = []
+    pos = 0.0
+    for i, edge_id in enumerate(cfg.route_edges):
         starts[edge_id] = pos
-        lane = edge.getLane(min(lane_index, edge.getLaneNumber() - 1))
-        pos += lane.getLength()
+        lengths[edge_id] = lanes[i].getLength()
+        pos += lanes[i].getLength()
         if i + 1 == len(cfg.route_edges):
             break
-        nxt = net.getEdge(cfg.route_edges[i + 1])
-        conns = edge.getConnections(nxt)
-        if not conns:
-            raise TrafficConfigError(
-                f"{where}: no connection from edge {edge_id!r} to the next edge {nxt.getID()!r} "
-                f"(at junction {edge.getToNode().getID()!r}); consecutive route edges must be connected"
-            )
-        conn = next((c for c in conns if c.getFromLane().getIndex() == lane.getIndex()), conns[0])
+        conn = conns[i]
+        if conn.getTLSID():
+            signals.append(Signal(conn.getTLSID(), net.getEdge(edge_id).getToNode().getID(), pos))
         via = conn.getViaLaneID()
         guard = 0
         while via and guard < 10:
@@ -267,24 +372,24 @@ def geometry_on(cfg: SumoConfig, net_file: Path) -> RouteGeometry:
             outs = [c for c in via_lane.getOutgoing() if c.getViaLaneID()]
             via = outs[0].getViaLaneID() if outs else ""
             guard += 1
+    lane_of = {e: ln.getID() for e, ln in zip(cfg.route_edges, lanes)}
 
     stops = []
     for s in _read_bus_stops(cfg.additional):
         lane_id = s["lane"]
         edge_id = lane_id.rsplit("_", 1)[0]
-        if edge_id not in starts or edge_id.startswith(":"):
+        if edge_id not in lane_of:
             raise TrafficConfigError(
                 f"{cfg.additional}: busStop {s['id']!r} is on lane {lane_id!r} of edge {edge_id!r}, "
                 f"which is not in route_edges ({', '.join(cfg.route_edges)})"
             )
-        edge = net.getEdge(edge_id)
-        idx = lane_id.rsplit("_", 1)[1]
-        if idx != "0":
+        if lane_id != lane_of[edge_id]:
             raise TrafficConfigError(
                 f"{cfg.additional}: busStop {s['id']!r} is on lane {lane_id!r}; the train keeps to "
-                f"the kerb lane, so stops must be on lane index 0 ({edge_id}_0)"
+                f"the kerb-side lane its class may use, so stops on edge {edge_id} must be on "
+                f"{lane_of[edge_id]}"
             )
-        length = edge.getLane(0).getLength()
+        length = net.getLane(lane_id).getLength()
         end = length if math.isnan(s["end"]) else s["end"]
         if not 0.0 <= s["start"] < end <= length + 1e-6:
             raise TrafficConfigError(
@@ -298,7 +403,8 @@ def geometry_on(cfg: SumoConfig, net_file: Path) -> RouteGeometry:
             )
         stops.append(BusStop(s["id"], edge_id, lane_id, starts[edge_id] + s["start"], starts[edge_id] + end))
     stops.sort(key=lambda b: b.start_m)
-    return RouteGeometry(cfg.route_edges, pos, starts, {b.stop_id: b for b in stops})
+    return RouteGeometry(cfg.route_edges, pos, starts, {b.stop_id: b for b in stops}, lane_of,
+                         tuple(signals), tuple(changes), lengths)
 
 
 def route_geometry(route: str | os.PathLike[str] | SumoConfig,

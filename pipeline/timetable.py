@@ -71,6 +71,7 @@ __all__ = [
     "read_feed",
     "service_patterns",
     "trips_per_date",
+    "unassigned",
 ]
 
 DAYS_PER_YEAR = 365
@@ -505,6 +506,36 @@ def _mean_headway(cn: _Counts, d: int, b: int, nd: int, nb: int, served: np.ndar
             heads.append((dep[-1] - dep[0]) / (len(dep) - 1))
             weights.append(len(days))
     return float(np.average(heads, weights=weights)) if heads else float("nan")
+
+
+def unassigned(feed: Feed | str | Path, route_id: str, direction_id: int | None,
+               start_date: Any, day_types: Sequence[DayType], time_bands: Sequence[TimeBand],
+               years: int = 1) -> tuple[pd.DataFrame, pd.DatetimeIndex]:
+    """Trips that fall in no service pattern over the window (``validate`` reports them).
+
+    Returns
+    -------
+    runs : DataFrame
+        run_id, trip_id, service_id, start_s of every run whose first departure lies outside
+        every time band and whose service runs on a date of the window, by start time.
+    dates : DatetimeIndex
+        Dates of the window with trips whose weekday is in no day type.
+    """
+    feed = as_feed(feed)
+    dts = _service_day_items(day_types, DayType, "day_types")
+    bands = _service_day_items(time_bands, TimeBand, "time_bands")
+    years = _positive_int(years, "years")
+    cn = _counts(feed, route_id, direction_id, _as_date(start_date), years * DAYS_PER_YEAR,
+                 None, bands, dts)
+    runs = cn.runs
+    if len(runs):
+        running = cn.active.any(axis=1)[runs["svc"].to_numpy()] if cn.active.size else \
+            np.zeros(len(runs), bool)
+        runs = runs[(runs["band"].to_numpy() == len(bands)) & running]
+    runs = runs.sort_values(["start_s", "run_id"])[["run_id", "trip_id", "service_id", "start_s"]]
+    total = cn.per_band.sum(axis=1) if cn.per_band.size else np.zeros(len(cn.dates))
+    dates = cn.dates[(cn.day_type == len(dts)) & (total > 0)]
+    return runs.reset_index(drop=True), dates
 
 
 def pattern_dwells(feed: Feed | str | Path, route_id: str, direction_id: int | None,

@@ -60,7 +60,14 @@ import numpy as np
 import pandas as pd
 
 from pipeline.config import SumoConfig
-from pipeline.demand import TRAIN_ID, background_vehicles, od_table, routes_xml, sumo_attributes
+from pipeline.demand import (
+    TRAIN_ID,
+    background_vehicles,
+    od_table,
+    random_background,
+    routes_xml,
+    sumo_attributes,
+)
 from pipeline.sumo_network import (
     BusStop,
     RouteGeometry,
@@ -83,7 +90,10 @@ __all__ = [
     "TrafficSimulationError",
     "build_network",
     "route_geometry",
+    "SignalWait",
+    "SmokeRun",
     "simulate_trip",
+    "smoke_run",
     "stop_chainages",
     "sumo_attributes",
 ]
@@ -107,6 +117,11 @@ class _TripSpec:
     pattern: str
     vehicles_per_hour: float
     seed: int
+    depart_lane: int = 0
+    routes: Path | None = None      # the band's own background file (background "routes")
+    smoke: bool = False             # the train alone (validate's smoke run)
+    signals: tuple = ()             # Signal records of the route, for messages
+    lane_changes: bool = False      # the route needs a lane change somewhere
 
 
 def _check_dwell(cfg: SumoConfig, geometry: RouteGeometry, dwell_s: Mapping[str, float],
@@ -126,7 +141,8 @@ def _check_dwell(cfg: SumoConfig, geometry: RouteGeometry, dwell_s: Mapping[str,
 
 
 def _prepare(route, pattern: str, vehicles_per_hour: float, dwell_s: Mapping[str, float],
-             seed: int, cache_dir) -> _TripSpec:
+             seed: int, cache_dir, day_type: str | None = None, band: str | None = None,
+             smoke: bool = False) -> _TripSpec:
     cfg = as_sumo_config(route)
     if isinstance(vehicles_per_hour, bool) or not isinstance(vehicles_per_hour, int | float | np.number) \
             or not math.isfinite(vehicles_per_hour) or vehicles_per_hour < 0:
@@ -138,8 +154,16 @@ def _prepare(route, pattern: str, vehicles_per_hour: float, dwell_s: Mapping[str
     net_file = build_network(cfg, cache_dir)
     geometry = geometry_on(cfg, net_file)
     served = _check_dwell(cfg, geometry, dwell_s, pattern)
-    return _TripSpec(cfg, net_file, od_table(cfg, net_file), served, str(pattern),
-                     float(vehicles_per_hour), int(seed))
+    routes = None
+    od: tuple = ()
+    if not smoke:
+        if cfg.background == "arterial":
+            od = od_table(cfg, net_file)
+        elif cfg.background == "routes":
+            routes = cfg.demand_of(day_type, band).routes
+    lane = int(geometry.lanes[cfg.route_edges[0]].rsplit("_", 1)[1])
+    return _TripSpec(cfg, net_file, od, served, str(pattern), float(vehicles_per_hour),
+                     int(seed), lane, routes, smoke, geometry.signals, bool(geometry.lane_changes))
 
 
 def _error_lines(log: Path) -> str:
@@ -179,16 +203,28 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
     train_rng = np.random.default_rng([spec.seed, 0])
     traffic_rng = np.random.default_rng([spec.seed, 1])
     depart = cfg.warmup_s + float(train_rng.uniform(0.0, cfg.depart_window_s))
+    if spec.smoke:
+        depart = 0.0
     horizon = depart + cfg.max_trip_s
     vehicles = background_vehicles(spec.od, spec.vehicles_per_hour, horizon, traffic_rng)
 
     with tempfile.TemporaryDirectory(prefix="trackwear-sumo-") as tmp:
         rou = Path(tmp) / "trip.rou.xml"
-        rou.write_text(routes_xml(cfg, spec.od, vehicles, depart, spec.served), encoding="utf-8")
+        rou.write_text(routes_xml(cfg, spec.od, vehicles, depart, spec.served, spec.depart_lane),
+                       encoding="utf-8")
+        route_files = [rou]
+        if spec.routes is not None:
+            route_files.append(spec.routes)
+        elif cfg.background == "random" and not spec.smoke:
+            extra = random_background(cfg, spec.net_file, spec.vehicles_per_hour, horizon,
+                                      int(traffic_rng.integers(2**31)), Path(tmp))
+            if extra is not None:
+                route_files.append(extra)
         log = Path(tmp) / "sumo-stderr.log"
         args = [
             sumo_binary("sumo"), "--net-file", str(spec.net_file),
-            "--additional-files", str(cfg.additional), "--route-files", str(rou),
+            "--additional-files", str(cfg.additional),
+            "--route-files", ",".join(str(f) for f in route_files),
             "--step-length", f"{cfg.step_length_s:g}", "--seed", str(spec.seed % 2**31),
             # the insertion check fires at horizon, the trip check max_trip_s after insertion
             "--begin", "0", "--end", f"{horizon + cfg.max_trip_s + 60:.1f}",
@@ -210,7 +246,7 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
             else:
                 failure = None
                 try:
-                    rows, t0 = _drive(libsumo, spec, horizon, what)
+                    rows, t0, waits = _drive(libsumo, spec, horizon, what)
                 except libsumo.TraCIException as exc:
                     failure = TrafficSimulationError(f"SUMO failed ({what}): {exc}")
                 finally:
@@ -227,26 +263,72 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
     out["stop_id"] = np.asarray(cols[5], dtype=object)
     out["_depart_s"] = np.asarray([depart])
     out["_insert_s"] = np.asarray([t0])
+    out["_signal_waits"] = waits
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class SignalWait:
+    """The train standing at a red signal: which, where, for how long."""
+
+    tls_id: str
+    chainage_m: float
+    wait_s: float
+    time_s: float       # since the train's insertion, when the wait began
+
+
+def _signal_ahead(v, vid: str, within_m: float = 40.0) -> tuple[str, str] | None:
+    """(tls id, state) of the next signal if it is within ``within_m`` and not green."""
+    ahead = v.getNextTLS(vid)
+    if not ahead:
+        return None
+    tls_id, _, dist, state = ahead[0]
+    if dist <= within_m and state not in ("G", "g"):
+        return tls_id, state
+    return None
+
+
+def _blocked_cause(libsumo, spec: _TripSpec, stand: dict | None, now: float) -> str:
+    """Why the train stands: the signal ahead, the vehicle ahead, or nothing found."""
+    v = libsumo.vehicle
+    if stand is not None and stand.get("tls"):
+        return (f"it stood {now - stand['since']:.0f} s at the red signal {stand['tls']!r}: the "
+                f"network's signal plan holds the route's movement longer than SUMO's "
+                f"teleport time; check that program (validate's smoke run reports waits over "
+                f"max_signal_wait_s = {spec.cfg.max_signal_wait_s:g} s)")
+    leader = v.getLeader(TRAIN_ID, 50.0) if TRAIN_ID in v.getIDList() else None
+    if leader and leader[0]:
+        return (f"it stood behind vehicle {leader[0]!r} ({leader[1]:.0f} m ahead) in a queue "
+                f"that did not move (gridlock); lower the demand or check the junction design")
+    return "it could not move on (gridlock); lower the demand or check the junction design"
+
+
 def _drive(libsumo, spec: _TripSpec, horizon: float, what: str):
-    """Step the started simulation until the train leaves the route; one row per step."""
+    """Step the started simulation until the train leaves the route; one row per step.
+
+    Also records every wait of the train at a red signal (:class:`SignalWait`), so that a
+    signal plan holding the train is named as the cause instead of "gridlock".
+    """
     cfg, v, sim = spec.cfg, libsumo.vehicle, libsumo.simulation
     rows: list[tuple[float, float, float, float, str, str]] = []
+    waits: list[SignalWait] = []
+    stand: dict | None = None  # current standstill off a bus stop: since, chainage, tls
     t0 = odo0 = pos0 = None
     while True:
         libsumo.simulationStep()
         now = sim.getTime()
         if TRAIN_ID in sim.getStartingTeleportIDList():
             at = rows[-1][1] if rows else 0.0
+            edge = rows[-1][4] if rows else cfg.route_edges[0]
             raise TrafficSimulationError(
-                f"the train was teleported by SUMO near chainage {at:.0f} m ({what}, "
-                f"{spec.vehicles_per_hour:g} veh/h): it was stuck for 300 s (gridlock); "
-                "lower the demand or check the junction design"
-            )
+                f"the train was teleported by SUMO near chainage {at:.0f} m on edge {edge!r} "
+                f"({what}, {spec.vehicles_per_hour:g} veh/h): "
+                + _blocked_cause(libsumo, spec, stand, now))
         if TRAIN_ID in sim.getArrivedIDList():
-            return rows, t0
+            if stand is not None and stand.get("tls"):
+                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
+                                        stand["since"] - t0))
+            return rows, t0, waits
         if t0 is None:
             if TRAIN_ID not in sim.getDepartedIDList():
                 if now > horizon:
@@ -256,25 +338,36 @@ def _drive(libsumo, spec: _TripSpec, horizon: float, what: str):
                     )
                 continue
             t0, odo0, pos0 = now, v.getDistance(TRAIN_ID), v.getLanePosition(TRAIN_ID)
-            v.setLaneChangeMode(TRAIN_ID, 0)  # guided: keeps to its (kerb) lane
+            # guided: keeps to its lane; strategic changes only where the route needs one
+            v.setLaneChangeMode(TRAIN_ID, 0 if not spec.lane_changes else 513)
         elif now - t0 > cfg.max_trip_s:
+            cause = _blocked_cause(libsumo, spec, stand, now) if stand is not None else \
+                "it was still moving"
             raise TrafficSimulationError(
                 f"the train did not reach the end of the route within max_trip_s = "
                 f"{cfg.max_trip_s:g} s ({what}); last at chainage {rows[-1][1]:.0f} m on "
-                f"edge {rows[-1][4]!r}"
+                f"edge {rows[-1][4]!r}: {cause}"
             )
         stop_id = ""
-        if v.isAtBusStop(TRAIN_ID):
+        at_stop = v.isAtBusStop(TRAIN_ID)
+        if at_stop:
             stops = v.getStops(TRAIN_ID, 1)
             stop_id = stops[0].stoppingPlaceID if stops else ""
-        rows.append((
-            now - t0,
-            pos0 + v.getDistance(TRAIN_ID) - odo0,  # odometer: never decreases
-            v.getSpeed(TRAIN_ID),
-            v.getAcceleration(TRAIN_ID),
-            v.getRoadID(TRAIN_ID),
-            stop_id,
-        ))
+        speed = v.getSpeed(TRAIN_ID)
+        chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
+        if speed < 0.1 and not at_stop:
+            signal = _signal_ahead(v, TRAIN_ID)
+            if stand is None:
+                stand = {"since": now, "at": chain, "tls": signal[0] if signal else ""}
+            elif signal and not stand["tls"]:
+                stand["tls"] = signal[0]
+        elif stand is not None:
+            if stand["tls"]:
+                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
+                                        stand["since"] - t0))
+            stand = None
+        rows.append((now - t0, chain, speed, v.getAcceleration(TRAIN_ID),
+                     v.getRoadID(TRAIN_ID), stop_id))
 
 
 def _frame(arrays: Mapping[str, np.ndarray]) -> pd.DataFrame:
@@ -377,11 +470,67 @@ def simulate_trip(route: str | os.PathLike[str] | SumoConfig, pattern: str, day_
     TrafficSimulationError
         SUMO failed, or the train was stuck, teleported or not inserted.
     """
-    spec = _prepare(route, pattern, vehicles_per_hour, dwell_s, seed, cache_dir)
+    spec = _prepare(route, pattern, vehicles_per_hour, dwell_s, seed, cache_dir, day_type, band)
     arrays = _run_in_worker(spec)
     df = _frame(arrays)
     df.attrs.update(pattern=str(pattern), day_type=day_type, band=band, seed=int(seed),
                     vehicles_per_hour=float(vehicles_per_hour),
                     depart_s=float(arrays["_depart_s"][0]),
-                    insert_s=float(arrays["_insert_s"][0]))
+                    insert_s=float(arrays["_insert_s"][0]),
+                    signal_waits=[dataclasses.asdict(w) for w in arrays["_signal_waits"]])
     return df
+
+
+@dataclasses.dataclass(frozen=True)
+class SmokeRun:
+    """The train alone over the route (``validate``): how long, and where it waited."""
+
+    trip_s: float
+    length_m: float
+    stops_served: tuple[str, ...]
+    signal_waits: tuple[SignalWait, ...]
+    max_signal_wait_s: float
+
+    @property
+    def long_waits(self) -> tuple[SignalWait, ...]:
+        """Waits at a signal longer than the route's ``max_signal_wait_s``."""
+        return tuple(w for w in self.signal_waits if w.wait_s > self.max_signal_wait_s)
+
+
+def smoke_run(route: str | os.PathLike[str] | SumoConfig, dwell_s: Mapping[str, float],
+              cache_dir: str | os.PathLike[str] | None = None) -> SmokeRun:
+    """Run the train alone over the route in SUMO, with the given dwells (``validate``).
+
+    Catches what a full run would fail on before any traffic is simulated: a route SUMO cannot
+    drive (no connection, a lane the train may not use), a stop it cannot serve, a teleport
+    (with its cause), and a signal that holds the train longer than ``[sumo]
+    max_signal_wait_s`` (the network's own signal plan: OSM-derived programs can hold a minor
+    movement for many minutes).
+
+    Raises
+    ------
+    TrafficConfigError
+        SUMO rejected the inputs, or the train waited longer than ``max_signal_wait_s`` at a
+        signal (the message names each signal, its chainage and the wait).
+    TrafficSimulationError
+        The train was teleported or did not finish within ``max_trip_s``; the message says why.
+    """
+    cfg = as_sumo_config(route)
+    spec = _prepare(cfg, "smoke run", 0.0, dwell_s, 0, cache_dir, smoke=True)
+    arrays = _run_in_worker(spec)
+    served = tuple(dict.fromkeys(s for s in arrays["stop_id"] if s))
+    run = SmokeRun(float(arrays["time_s"][-1]), float(arrays["chainage_m"][-1]), served,
+                   tuple(arrays["_signal_waits"]), cfg.max_signal_wait_s)
+    if run.long_waits:
+        listing = "; ".join(f"signal {w.tls_id!r} at chainage {w.chainage_m:.0f} m held the "
+                            f"train {w.wait_s:.0f} s" for w in run.long_waits)
+        raise TrafficConfigError(
+            f"{cfg.route_toml}: smoke run (the train alone): {listing}, longer than "
+            f"[sumo] max_signal_wait_s = {cfg.max_signal_wait_s:g} s; the network's signal "
+            f"plan for that movement needs a shorter cycle (or raise the limit)")
+    missing = [s for s, _ in spec.served if s not in served]
+    if missing:
+        raise TrafficSimulationError(
+            f"{cfg.route_toml}: smoke run (the train alone): the train passed bus stop(s) "
+            f"{', '.join(missing)} without stopping")
+    return run
