@@ -10,6 +10,7 @@ import argparse
 import logging
 import os
 import sys
+import warnings
 import traceback
 from pathlib import Path
 
@@ -108,12 +109,16 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    """Check a route folder: config, GTFS feed, SUMO files, service patterns."""
-    from pipeline import traffic
+    """Check a route folder as `run` would: config, GTFS feed, SUMO network and stops, their
+    agreement (served stops, stop order and direction, segment coverage, trips in bands), the
+    background inputs, and a smoke run of the train alone in SUMO."""
+    from pipeline import checks
     from pipeline.assess import prepare
 
     plan = prepare(args.route_dir)
     cfg = plan.config
+    from pipeline import traffic
+
     geo = traffic.route_geometry(cfg.sumo)
     axles = cfg.vehicle.axle_loads_n()
     total = sum(load for _, load in axles)
@@ -127,9 +132,43 @@ def _validate(args) -> int:
         print("structures: " + ", ".join(
             f"{st.name} ({st.surface}, {len(st.layers)} layers"
             f"{'' if st.name in used else ', unused'})" for st in cfg.structures))
+    print(f"network: {len(geo.route_edges)} route edges, {len(geo.stops)} bus stops, "
+          f"{len(geo.signals)} signals, route length {geo.length_m:.1f} m; segments cover it")
+    if args.no_smoke:
+        print("smoke run: skipped (--no-smoke)")
+    else:
+        smoke = checks.check_simulation(plan)
+        longest = max(smoke.signal_waits, key=lambda w: w.wait_s, default=None)
+        wait = (f", longest signal wait {longest.wait_s:.0f} s at {longest.tls_id!r}"
+                if longest else ", no signal wait")
+        print(f"smoke run (the train alone, background {cfg.sumo.background!r} checked): "
+              f"{smoke.trip_s:.0f} s over {smoke.length_m:.0f} m, {len(smoke.stops_served)} "
+              f"stops served{wait}")
     print(f"route {plan.route}: {len(plan.patterns)} service patterns, "
           f"{len(plan.traffic_jobs)} sample trips, {plan.parameters['annual_passes']} passes "
           f"in the first year, route length {geo.length_m:.0f} m: OK")
+    return 0
+
+
+def _init_route(args) -> int:
+    """Map a GTFS line onto a SUMO network and write a route folder per direction."""
+    from pipeline import onboard
+
+    routes = onboard.init_route(args.out_dir, args.gtfs, args.route_id, args.net,
+                                args.direction, name=args.name, segment_m=args.segment_m,
+                                vehicles_per_hour=args.vehicles_per_hour,
+                                overwrite=args.overwrite)
+    print(onboard.summary_table(routes))
+    print("next: `trackwear route-info <folder>` to place segments, then "
+          "`trackwear validate <folder>`")
+    return 0
+
+
+def _route_info(args) -> int:
+    """A route's edges, stops, signals and segments on its chainage."""
+    from pipeline import onboard
+
+    print(onboard.route_info(args.route_dir))
     return 0
 
 
@@ -192,7 +231,35 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check a route folder without simulating",
                        description=_validate.__doc__)
     v.add_argument("route_dir", help="route folder holding route.toml")
+    v.add_argument("--no-smoke", action="store_true",
+                   help="skip the SUMO checks (background inputs, smoke run of the train)")
     v.set_defaults(func=_validate)
+
+    ir = sub.add_parser("init-route", help="a route folder from an agency's GTFS and a SUMO "
+                        "network", description=_init_route.__doc__ + (
+                            " With --direction both, OUT_DIR/direction_0 and OUT_DIR/"
+                            "direction_1: each direction drives its own lane, so it is its own "
+                            "route (wheel path, segments, stops)."))
+    ir.add_argument("out_dir", help="folder to write (created)")
+    ir.add_argument("--gtfs", required=True, help="the agency's feed (folder or .zip)")
+    ir.add_argument("--route-id", required=True, help="GTFS route_id of the line")
+    ir.add_argument("--net", required=True,
+                    help="SUMO network with a geo-projection (.net.xml or .net.xml.gz)")
+    ir.add_argument("--direction", choices=("0", "1", "both"), default="both",
+                    help="GTFS direction_id to onboard (default both: one folder each)")
+    ir.add_argument("--name", default=None, help="route name (default <route_id>-d<direction>)")
+    ir.add_argument("--segment-m", type=float, default=500.0,
+                    help="default segment length [m] (default 500)")
+    ir.add_argument("--vehicles-per-hour", type=float, default=600.0,
+                    help="placeholder background demand, car trips per hour over the network "
+                         "(default 600)")
+    ir.add_argument("--overwrite", action="store_true", help="replace an existing route.toml")
+    ir.set_defaults(func=_init_route)
+
+    ri = sub.add_parser("route-info", help="edges, stops, signals and segments by chainage",
+                        description=_route_info.__doc__)
+    ri.add_argument("route_dir", help="route folder holding route.toml")
+    ri.set_defaults(func=_route_info)
 
     import reports
 
@@ -259,6 +326,11 @@ def main(argv=None) -> int:
     logging.basicConfig(level=getattr(logging, args.log_level.upper()),
                         format="%(levelname)s %(name)s: %(message)s")
     command = args.command
+
+    def show(message, category, filename, lineno, file=None, line=None):  # one line per warning
+        print(f"trackwear {command}: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

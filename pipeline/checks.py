@@ -123,3 +123,46 @@ def check_segments(cfg: RouteConfig, geometry: RouteGeometry) -> None:
         f"(chainage_end_m = {end:g} m, route length {length:.1f} m along the train's lanes, "
         f"junction lanes included; `trackwear route-info` lists them): the segments must "
         f"cover exactly [0, {length:.1f}] m")
+
+
+def check_simulation(plan, cache_dir=None):
+    """What only SUMO can tell, before a run: background inputs, then the train alone.
+
+    - ``background = "routes"``: every band's route file is routed by ``duarouter`` (every
+      vehicle's edges and class);
+    - ``background = "random"``: ``randomTrips.py`` builds ten minutes of the largest band's
+      demand (it fails on a network without edges for passenger cars);
+    - ``background = "arterial"``: the corridor's background routes are built;
+    - a smoke run of the train alone over the route with the dwells of the pattern serving
+      the most stops (:func:`pipeline.traffic.smoke_run`): an impossible route, a teleport, a
+      signal holding the train longer than ``max_signal_wait_s``.
+
+    Returns
+    -------
+    pipeline.traffic.SmokeRun
+    """
+    import tempfile
+    from pathlib import Path
+
+    from pipeline import demand, traffic
+
+    sumo = plan.config.sumo
+    net_file = traffic.build_network(sumo, cache_dir)
+    if sumo.background == "routes":
+        for i, d in enumerate(sumo.demand):
+            demand.check_routes_file(net_file, d.routes,
+                                     f"{sumo.route_toml}: field 'sumo.demand[{i}].routes'")
+    elif sumo.background == "random":
+        peak = max((d.vehicles_per_hour or 0.0 for d in sumo.demand), default=0.0)
+        if peak > 0:
+            with tempfile.TemporaryDirectory(prefix="trackwear-validate-") as tmp:
+                out = demand.random_background(sumo, net_file, peak, 600.0, 0, Path(tmp))
+                if out is None or "<vehicle" not in out.read_text(encoding="utf-8"):
+                    raise InputError(
+                        f"{sumo.route_toml}: sumo.background = \"random\": randomTrips.py found "
+                        f"no routable car trip on {net_file} at {peak:g} veh/h")
+    else:
+        demand.od_table(sumo, net_file)
+    jobs = sorted(plan.traffic_jobs, key=lambda j: -len(j["dwell_s"]))
+    dwell = jobs[0]["dwell_s"] if jobs else {}
+    return traffic.smoke_run(sumo, dwell, cache_dir)

@@ -200,14 +200,27 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
 
 
 def sumo_tools_dir() -> Path:
-    """SUMO's ``tools`` folder (``$SUMO_HOME/tools``; the eclipse-sumo wheel sets SUMO_HOME)."""
-    sumo_binary("sumo")  # imports the wheel, which sets SUMO_HOME and PROJ_DATA
-    home = os.environ.get("SUMO_HOME")
-    tools = Path(home) / "tools" if home else None
-    if tools is None or not (tools / "randomTrips.py").is_file():
-        raise TrafficConfigError(f"SUMO's tools not found (SUMO_HOME={home!r}); install "
-                                 "eclipse-sumo or set SUMO_HOME to a SUMO with its tools")
-    return tools
+    """SUMO's ``tools`` folder: the eclipse-sumo wheel's, else ``$SUMO_HOME/tools``.
+
+    The wheel's own folder comes first: importing libsumo may point ``SUMO_HOME`` at the
+    ``sumo-data`` package, which has no tools.
+    """
+    sumo_binary("sumo")  # imports the wheel, which sets PROJ_DATA for SUMO's C++ tools
+    places = []
+    try:
+        import sumo
+
+        places.append(Path(sumo.__file__).parent / "tools")
+    except ImportError:  # SUMO installed otherwise
+        pass
+    if os.environ.get("SUMO_HOME"):
+        places.append(Path(os.environ["SUMO_HOME"]) / "tools")
+    for tools in places:
+        if (tools / "randomTrips.py").is_file():
+            return tools
+    raise TrafficConfigError(f"SUMO's tools (randomTrips.py) not found in "
+                             f"{', '.join(map(str, places)) or 'no SUMO_HOME'}; install "
+                             f"eclipse-sumo or set SUMO_HOME to a SUMO with its tools")
 
 
 def _car_vtype_file(folder: Path) -> Path:

@@ -371,13 +371,15 @@ def _warn_coverage(cn: _Counts, route_id: str, direction_id: int | None, feed: F
         warnings.warn(f"{where} has no trips between {cn.dates[0].date()} and "
                       f"{cn.dates[-1].date()} [feed: {feed.source}]", FeedWarning, stacklevel=3)
         return
+    # a line without service on some weekdays (no Sunday service) leaves up to six dates
+    # without trips at either end of a horizon: only a gap of a week or more is reported
     first = int(np.flatnonzero(total)[0])
-    if first > 0:
+    if first >= 7:
         warnings.warn(f"{where} has no trips before {cn.dates[first].date()}, inside the horizon "
                       f"that starts {cn.dates[0].date()}: the feed's service starts late "
                       f"[feed: {feed.source}]", FeedWarning, stacklevel=3)
     last = int(np.flatnonzero(total)[-1])
-    if last < len(total) - 1:
+    if last < len(total) - 7:
         warnings.warn(f"{where} has no trips after {cn.dates[last].date()}, inside the horizon "
                       f"that ends {cn.dates[-1].date()}: the feed's service ends early "
                       f"[feed: {feed.source}]", FeedWarning, stacklevel=3)
