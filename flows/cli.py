@@ -10,8 +10,8 @@ import argparse
 import logging
 import os
 import sys
-import warnings
 import traceback
+import warnings
 from pathlib import Path
 
 from models.errors import InputError, SimulationError, TrackwearError
