@@ -509,7 +509,7 @@ def _route_toml(name: str, title: str, route_id: str, direction: int, start, gtf
         "source = \"ASSUMED: trackwear's typical urban bus arterial; replace with the as-built\"",
         "",
         "[[structures.layers]]", "material = \"asphalt\"", "thickness_m = 0.18",
-        "modulus_pa = 3.0e9", "poisson = 0.35", "temperature_c = 20.0", "",
+        "modulus_pa = 3.0e9", "poisson = 0.35", "temperature_c = 25.0", "",
         "[[structures.layers]]", "material = \"granular\"", "thickness_m = 0.30",
         "modulus_pa = 2.5e8", "poisson = 0.35", "moisture_content_pct = 5.0", "",
         "[[structures.layers]]", "material = \"subgrade\"", "modulus_pa = 6.0e7",
@@ -747,6 +747,20 @@ def summary_table(routes: Sequence[OnboardedRoute]) -> str:
     return "\n".join(out)
 
 
+def _shown(path: Path) -> str:
+    """A path relative to the working folder where it lies inside it."""
+    import os
+
+    try:
+        return os.path.relpath(path) if Path(path).resolve().is_relative_to(Path.cwd()) else str(path)
+    except ValueError:
+        return str(path)
+
+
+def _short(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def route_info(route_dir) -> str:
     """``trackwear route-info``: the route on its chainage, to place segments and check stops.
 
@@ -762,7 +776,7 @@ def route_info(route_dir) -> str:
     geo = geometry_on(cfg.sumo, net_file)
     net = read_net(str(net_file))
     out = [f"route {cfg.name!r}: {len(geo.route_edges)} edges, {geo.length_m:.2f} m along the "
-           f"train's lanes (junction lanes included), network {net_file}"]
+           f"train's lanes (junction lanes included), network {_shown(net_file)}"]
     out.append("")
     out.append(f"{'edge':<20} {'lane':<24} {'start_m':>9} {'end_m':>9}  street")
     for e in geo.route_edges:
@@ -777,9 +791,10 @@ def route_info(route_dir) -> str:
         out.append(f"{s.stop_id:<14} {s.edge:<20} {s.start_m:>9.1f} {s.end_m:>9.1f} "
                    f"{s.chainage_m:>10.1f}")
     out.append("")
-    out.append(f"{'signal':<28} {'junction':<28} {'chainage_m':>10}")
+    out.append(f"{'chainage_m':>10}  {'signal':<32} junction")
     for sig in geo.signals:
-        out.append(f"{sig.tls_id:<28} {sig.junction:<28} {sig.chainage_m:>10.1f}")
+        out.append(f"{sig.chainage_m:>10.1f}  {_short(sig.tls_id, 32):<32} "
+                   f"{_short(sig.junction, 40)}")
     if not geo.signals:
         out.append("(no signalised junction on the route)")
     out.append("")
