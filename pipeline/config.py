@@ -267,10 +267,11 @@ SCHEMA = Table("", "route.toml", (
         Key("profile_csv", "file", "measured profile: columns chainage_m, left_m, right_m",
             default=None),
     ), required=False),
-    Table("segments", "pavement segments by chainage, contiguous from 0", (
+    Table("segments", "pavement segments by chainage, contiguous from 0 to the route's end", (
         Key("id", "name", "segment id (unique)"),
         Key("chainage_start_m", "float", "start chainage (the first is 0)", "m", REQUIRED, 0),
-        Key("chainage_end_m", "float", "end chainage, > start", "m", REQUIRED, 0),
+        Key("chainage_end_m", "float", "end chainage, > start; the last = the route length",
+            "m", REQUIRED, 0),
         Key("structure", "str", "description of the pavement structure", default=""),
         Key("pavement", "name", "a [[structures]] name: the layered structure of the segment",
             default=None),
@@ -1029,8 +1030,19 @@ def reference_markdown() -> str:
              "a test fails when this file is stale. Regenerate with",
              "`python -c \"from pipeline.config import reference_markdown as r; "
              "open('docs/route_toml.md', 'w').write(r())\"`.", "",
-             "Unknown tables and keys are errors naming the nearest valid key. Chainages are "
-             "metres along the route from the start of its first SUMO edge.", ""]
+             "Unknown tables and keys are errors naming the nearest valid key.", "",
+             "**Chainage** is defined once: metres along the lanes the train drives (on each "
+             "route edge the rightmost lane a bus may use, plus the junction lanes between "
+             "edges) from the start of the first route edge. Segments, bus stops, trajectories "
+             "and every dataset use it; `trackwear route-info ROUTE_DIR` prints the edges, stops, "
+             "signals and segments on it, and the segments must cover exactly [0, route "
+             "length] (within 1 m).", "",
+             "**Day types and holidays**: a service date belongs to the day type of its weekday. "
+             "Holidays are whatever the feed's calendar_dates.txt makes them: the trips that run "
+             "on a holiday (e.g. a Sunday service added and the weekday service removed) are "
+             "counted under the day type of the holiday's weekday, in the bands of their first "
+             "departures. Every trip must start inside a band, and every weekday with trips must "
+             "be in a day type (`validate` names the trips or dates that are not).", ""]
     for prefix, table in _walk(SCHEMA, ""):
         if not prefix:
             continue

@@ -28,7 +28,7 @@ COLUMNS: dict[str, list[tuple[str, pa.DataType, str, str]]] = {
         ("pattern", pa.string(), "", "service pattern, day type.time band"),
         ("trip", pa.int32(), "", "sample trip number within the pattern"),
         ("time_s", pa.float64(), "s", "time since the train's departure"),
-        ("chainage_m", pa.float64(), "m", "distance along the route"),
+        ("chainage_m", pa.float64(), "m", "chainage of the train's front: metres along its lanes from the start of the first route edge (junction lanes included)"),
         ("speed_m_s", pa.float64(), "m/s", "train speed"),
         ("accel_m_s2", pa.float64(), "m/s^2", "longitudinal acceleration (negative braking)"),
     ],
