@@ -34,6 +34,7 @@ import gzip
 import io
 import math
 import shutil
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from collections import Counter
@@ -580,7 +581,6 @@ def init_route(out_dir, gtfs, route_id: str, net, direction: str = "both", *,
     list of OnboardedRoute
     """
     from pipeline import gtfs as gtfs_reader
-    from pipeline.config import NAME_RE
 
     gtfs, net_file = Path(gtfs).resolve(), Path(net).resolve()
     out_dir = Path(out_dir)
@@ -605,6 +605,31 @@ def init_route(out_dir, gtfs, route_id: str, net, direction: str = "both", *,
         raise InputError(f"--net {net_file}: the network has no geo-projection (<location "
                          f"projParameter=...>), so GTFS coordinates cannot be placed on it; "
                          f"build it from OSM with netconvert, which writes one")
+    # everything is written in a staging folder beside OUT_DIR and moved into place at the end:
+    # a failure in any direction leaves nothing behind
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        results = _onboard(feed, net_obj, net_file, gtfs, route_id, dirs, direction, name,
+                           segment_m, vehicles_per_hour, overwrite, out_dir, stage)
+        for r in results:
+            target = r.folder
+            staged = stage / target.relative_to(out_dir) if target != out_dir else stage / "_"
+            if target.exists():
+                shutil.rmtree(target)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            staged.rename(target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return results
+
+
+def _onboard(feed, net_obj, net_file: Path, gtfs: Path, route_id: str, dirs, direction: str,
+             name, segment_m: float, vehicles_per_hour: float, overwrite: bool, out_dir: Path,
+             stage: Path) -> list[OnboardedRoute]:
+    """Match and write each direction into ``stage``; the results name their final folders."""
+    from pipeline.config import NAME_RE
+
     start = _first_date(feed)
     day_types = _day_types(feed, route_id, start)
     train = TrainVehicleType()
@@ -612,15 +637,16 @@ def init_route(out_dir, gtfs, route_id: str, net, direction: str = "both", *,
     stops_df = feed.stops.set_index("stop_id")
     results = []
     for d in dirs:
-        folder = out_dir / f"direction_{d}" if len(dirs) > 1 or direction == "both" else out_dir
+        final = out_dir / f"direction_{d}" if len(dirs) > 1 or direction == "both" else out_dir
+        folder = stage / final.relative_to(out_dir) if final != out_dir else stage / "_"
         rname = name or f"{route_id}-d{d}"
         if len(dirs) > 1 and name:
             rname = f"{name}-d{d}"
         if not NAME_RE.match(rname):
             rname = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in rname)[:64]
-        if (folder / "route.toml").exists() and not overwrite:
-            raise InputError(f"{folder / 'route.toml'} exists; choose another OUT_DIR or pass "
-                             f"--overwrite")
+        if final.exists() and any(final.iterdir()) and not overwrite:
+            raise InputError(f"{final} exists and is not empty; choose another OUT_DIR or pass "
+                             f"--overwrite (which replaces it)")
         where = f"{gtfs} route {route_id!r} direction {d}"
         seq, notes = _stop_sequence(feed, route_id, d)
         xy = []
@@ -718,7 +744,7 @@ def init_route(out_dir, gtfs, route_id: str, net, direction: str = "both", *,
         if far:
             notes.append("platforms more than 30 m from their GTFS coordinates: " + ", ".join(
                 f"{p.stop_id} ({p.offset_m:.0f} m)" for p in far))
-        results.append(OnboardedRoute(folder, rname, route_id, d, edges, tuple(placed), geometry,
+        results.append(OnboardedRoute(final, rname, route_id, d, edges, tuple(placed), geometry,
                                       matched_by, tuple(notes)))
     return results
 
