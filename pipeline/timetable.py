@@ -400,6 +400,19 @@ def _pattern_mask(cn: _Counts, d: int, b: int, nd: int, nb: int) -> tuple[np.nda
     return days, per_date
 
 
+def _window(feed, route_id: str, direction_id: int | None, start_date: Any,
+            day_types: Sequence[DayType], time_bands: Sequence[TimeBand], years: int,
+            section: tuple[str, str] | None):
+    """The checked arguments of a pattern function and the counts over its window."""
+    feed = as_feed(feed)
+    dts = _service_day_items(day_types, DayType, "day_types")
+    bands = _service_day_items(time_bands, TimeBand, "time_bands")
+    years = _positive_int(years, "years")
+    cn = _counts(feed, route_id, direction_id, _as_date(start_date), years * DAYS_PER_YEAR,
+                 section, bands, dts)
+    return feed, dts, bands, years, cn
+
+
 # ---------------------------------------------------------------------------------------------
 # Public pattern and pass functions
 
@@ -440,12 +453,8 @@ def service_patterns(feed: Feed | str | Path, route_id: str, direction_id: int |
         added when trips fall outside every pattern (first departure outside all bands, or a
         weekday in no day type), so trips_per_year sums to all trips per year.
     """
-    feed = as_feed(feed)
-    dts = _service_day_items(day_types, DayType, "day_types")
-    bands = _service_day_items(time_bands, TimeBand, "time_bands")
-    years = _positive_int(years, "years")
-    cn = _counts(feed, route_id, direction_id, _as_date(start_date), years * DAYS_PER_YEAR,
-                 section, bands, dts)
+    feed, dts, bands, years, cn = _window(feed, route_id, direction_id, start_date, day_types,
+                                          time_bands, years, section)
     nd, nb = len(dts), len(bands)
     rows = []
     for d, b in _patterns(dts, bands) + [(nd, nb)]:
@@ -523,12 +532,8 @@ def unassigned(feed: Feed | str | Path, route_id: str, direction_id: int | None,
     dates : DatetimeIndex
         Dates of the window with trips whose weekday is in no day type.
     """
-    feed = as_feed(feed)
-    dts = _service_day_items(day_types, DayType, "day_types")
-    bands = _service_day_items(time_bands, TimeBand, "time_bands")
-    years = _positive_int(years, "years")
-    cn = _counts(feed, route_id, direction_id, _as_date(start_date), years * DAYS_PER_YEAR,
-                 None, bands, dts)
+    feed, dts, bands, years, cn = _window(feed, route_id, direction_id, start_date, day_types,
+                                          time_bands, years, None)
     runs = cn.runs
     if len(runs):
         running = cn.active.any(axis=1)[runs["svc"].to_numpy()] if cn.active.size else \
@@ -556,12 +561,8 @@ def pattern_dwells(feed: Feed | str | Path, route_id: str, direction_id: int | N
         [s]; 0 where arrival = departure, NaN at untimed stops), arrival_offset_s and
         departure_offset_s (median times after the run's first departure [s]), trips (runs).
     """
-    feed = as_feed(feed)
-    dts = _service_day_items(day_types, DayType, "day_types")
-    bands = _service_day_items(time_bands, TimeBand, "time_bands")
-    years = _positive_int(years, "years")
-    cn = _counts(feed, route_id, direction_id, _as_date(start_date), years * DAYS_PER_YEAR,
-                 section, bands, dts)
+    feed, dts, bands, years, cn = _window(feed, route_id, direction_id, start_date, day_types,
+                                          time_bands, years, section)
     nd, nb = len(dts), len(bands)
     st = feed.stop_times
     parts = []

@@ -20,13 +20,15 @@ Layers
 
 Model
 -----
-- Background traffic: SUMO passenger cars (Krauss, SUMO's documented defaults) generated in
-  Python from the seed as Poisson arrivals. ``vehicles_per_hour`` of ``[[sumo.demand]]`` enter
-  the arterial at each of its two ends (the directional arterial flow); each cross street adds
-  ``cross_street_share`` of that. Destinations follow the same weights (gravity model), routes
-  are shortest paths. Traffic runs ``warmup_s`` before the train's departure window opens.
+- Background traffic: SUMO passenger cars (Krauss, SUMO's documented defaults), by the model
+  ``[sumo] background`` names (:mod:`pipeline.demand`): the corridor model ``arterial``
+  (Poisson arrivals at the two ends and the cross streets, sumolib's shortest paths for the
+  passenger class), ``random`` (SUMO's randomTrips.py + duarouter, seeded per trip) or the
+  band's own ``routes`` file. Traffic runs ``warmup_s`` before the train's departure window.
 - The train (:class:`TrainVehicleType`) enters at the start of the first route edge at rest,
-  at ``warmup_s + U(0, depart_window_s)`` drawn from the seed, keeps to the kerb lane (guided),
+  at ``warmup_s + U(0, depart_window_s)`` drawn from the seed, keeps to its lane (guided: the
+  rightmost lane a bus may use, :func:`pipeline.sumo_network.train_lanes`; SUMO changes lanes
+  only where the route needs it),
   stops at each ``<busStop>`` given a dwell (front at the platform's far end) for that dwell,
   and leaves the network at the end of the last route edge.
 - Chainage is the position of the train's front [m] along ``route_edges``, from the start of
