@@ -27,6 +27,7 @@ from prefect.cache_policies import NO_CACHE
 from prefect.schedules import Cron
 from prefect.task_runners import ProcessPoolTaskRunner
 
+from models.errors import InputError
 from pipeline import assess
 from pipeline.config import RouteConfig, SumoConfig, load_route
 
@@ -61,9 +62,21 @@ def plan_route(route_dir: str, strategies: Sequence[str], years: Sequence[int] |
     return assess.prepare(route_dir, strategies, years, seeds)
 
 
+def retry_unless_bad_input(task, task_run, state) -> bool:
+    """Retry condition of the SUMO task: a crashed or killed worker process may succeed in a
+    fresh one; bad input (an :class:`models.errors.InputError`, e.g. a route file SUMO rejects)
+    never does, so it fails at once instead of after a retry."""
+    try:
+        exc = state.result(raise_on_failure=False)
+    except Exception:  # the result cannot be read: let the retry policy decide
+        return True
+    return not isinstance(exc, InputError)
+
+
 @task(name="simulate-traffic", task_run_name="traffic {job[pattern]} trip {job[trip]}",
       cache_key_fn=traffic_key, cache_expiration=timedelta(days=CACHE_DAYS),
-      persist_result=True, retries=1, retry_delay_seconds=2)
+      persist_result=True, retries=1, retry_delay_seconds=2,
+      retry_condition_fn=retry_unless_bad_input)
 def simulate_traffic(sumo: SumoConfig, input_hashes: dict, job: dict,
                      cache_dir: str | None = None):
     """One SUMO sample trip of a pattern (``input_hashes`` keys the cache)."""

@@ -230,3 +230,17 @@ def test_validate_names_file_and_field(route, tmp_path):
     assert r.returncode == 2
     assert "route.toml" in r.stderr and "segments[0].slab_thickness_m" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_sumo_task_retries_a_crash_but_not_bad_input():
+    from prefect.states import Failed
+
+    from flows.assess_flow import retry_unless_bad_input, simulate_traffic
+    from pipeline.traffic import TrafficConfigError, TrafficSimulationError
+
+    assert simulate_traffic.retries == 1
+    assert simulate_traffic.retry_condition_fn is retry_unless_bad_input
+    bad = Failed(data=TrafficConfigError("unknown edge 'EB3X'"))
+    crash = Failed(data=TrafficSimulationError("the SUMO worker process failed (exit -9)"))
+    assert retry_unless_bad_input(simulate_traffic, None, bad) is False
+    assert retry_unless_bad_input(simulate_traffic, None, crash) is True
