@@ -64,6 +64,15 @@ from models.errors import InputError
 MIXED_WEIGHT = 0.3
 """Weight u of sky-hook against ground-hook in mixed SH-GH (eq 35), the paper's value."""
 
+ROUTE_DAMPER_TIME_CONSTANT_S = 0.010
+"""Damper lag of route assessments [s] (``[control]`` default): the fast end of what real
+semi-active dampers deliver (MR dampers 10-25 ms, Koo et al. 2004; valve dampers 10-20 ms).
+The paper's case keeps the ideal damper (0 s)."""
+
+ROUTE_MIN_DWELL_S = 0.010
+"""Minimum dwell between switches of route assessments [s] (``[control]`` default): a valve
+is not asked to switch again before it has responded (one time constant). Assumed."""
+
 @dataclass(frozen=True)
 class ControllerOptions:
     """How a control law is realised in the integrators.
@@ -75,8 +84,16 @@ class ControllerOptions:
         Default 1000 Hz, the usual rate of semi-active damper controllers. Must be at most the
         integration rate; it is rounded to a whole number of integration steps.
     damper_time_constant_s : float
-        First-order lag of the damper between command and delivered damping [s]; 0 (default)
-        means the damper follows the command at once. Real valves: 5-20 ms.
+        First-order lag of the damper between command and delivered damping [s]; 0 (default,
+        the paper's ideal damper) means the damper follows the command at once. Real dampers:
+        MR dampers respond in about 10-25 ms (Koo, Goncalves and Ahmadian 2004, "A
+        comprehensive analysis of the response time of MR dampers", Smart Mater. Struct. 13,
+        351-358), continuously variable valves in about 10-20 ms; routes use 10 ms
+        (:data:`ROUTE_DAMPER_TIME_CONSTANT_S`).
+    min_dwell_s : float
+        Minimum time between two switches of the command [s]; a switch asked for sooner is not
+        made (the command is held). 0 (default) means none. A switch is a change of more than
+        half of c_max - c_min, as counted in the results.
     mixed_weight : float
         Weight u of eq 35, 0 <= u <= 1 (default 0.3, the paper's).
     mixed_gain : float or None
@@ -88,6 +105,7 @@ class ControllerOptions:
     damper_time_constant_s: float = 0.0
     mixed_weight: float = MIXED_WEIGHT
     mixed_gain: float | None = None
+    min_dwell_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0):
@@ -99,6 +117,12 @@ class ControllerOptions:
             raise ValueError(f"mixed_weight must be in [0, 1], got {self.mixed_weight!r}")
         if self.mixed_gain is not None and not (self.mixed_gain >= 0):
             raise ValueError(f"mixed_gain must be >= 0, got {self.mixed_gain!r}")
+        if not (math.isfinite(self.min_dwell_s) and self.min_dwell_s >= 0):
+            raise ValueError(f"min_dwell_s must be >= 0, got {self.min_dwell_s!r}")
+
+    def dwell_steps(self, dt: float) -> int:
+        """Integration steps of ``min_dwell_s`` at step ``dt`` (0: no dwell)."""
+        return int(math.ceil(self.min_dwell_s / dt - 1e-9)) if self.min_dwell_s > 0 else 0
 
     def hold_steps(self, dt: float) -> int:
         """Integration steps per controller sample for step ``dt`` [s]."""

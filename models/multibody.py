@@ -698,7 +698,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
               dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
-              rec, switches, lift_offs, off_road):
+              rec, switches, lift_offs, off_road, dwell):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
     Parameters (arrays as built by :meth:`MultibodySystem.compile`, plus):
@@ -711,7 +711,9 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     every ``every``-th step; wb : Baumgarte rate [rad/s]. Stored samples are written into the
     rows of ``rec`` (time-major, one contiguous row per stored step: coordinates, their
     accelerations, tyre forces, damping, joint forces, sensors); the counters into
-    ``switches`` (per damper), ``lift_offs`` and ``off_road`` (per tyre).
+    ``switches`` (per damper), ``lift_offs`` and ``off_road`` (per tyre). dwell : minimum steps
+    between two switches of a damper's command (0: none); a switch asked for sooner is not
+    made, the command is held.
 
     Returns (max |G q| [m], max |G q'| [m/s]) over all steps: the constraint drift.
 
@@ -754,6 +756,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     a_meas_lo = np.zeros(nd)
     c_cmd = np.zeros(nd)
     level = np.zeros(nd)
+    last_switch = np.full(nd, -(2 ** 62), dtype=np.int64)
     needs_acc = False
     for d in range(nd):
         c_cmd[d] = damping_law(codes[d], 0.0, 0.0, 0.0, 0.0, dm_cp[d], dm_cmin[d], dm_cmax[d],
@@ -893,7 +896,10 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                                             a_meas_lo[d], dm_cp[d], dm_cmin[d], dm_cmax[d],
                                             dm_b1[d], dm_b2[d], u, gain[d])
                         if level[d] > 0.0 and abs(c_new - c_cmd[d]) > level[d]:
+                            if dwell > 0 and i - last_switch[d] < dwell:
+                                continue  # the valve has not dwelt long enough: hold
                             switches[d] += 1
+                            last_switch[d] = i
                         c_cmd[d] = c_new
                     if needs_acc:
                         # what the accelerometers read now (with the damping in force until now)
@@ -998,7 +1004,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
 
 def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt: float,
         hold: int, tau: float, u: float, gain, every: int = 1,
-        baumgarte_rate: float = BAUMGARTE_RATE) -> dict:
+        baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0) -> dict:
     """Allocate outputs and call :func:`integrate`; returns a dict of arrays.
 
     ``codes`` is one strategy code (row of :data:`models.control.LAWS`) per damper, or one for
@@ -1029,7 +1035,7 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         np.asarray(tr_dx, dtype=float), np.asarray(tr_n, dtype=np.int64),
         np.ascontiguousarray(chainage, dtype=float), np.ascontiguousarray(signal, dtype=float),
         float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
-        rec, counts["switches"], counts["lift_offs"], counts["off_road"])
+        rec, counts["switches"], counts["lift_offs"], counts["off_road"], int(dwell_steps))
     out = dict(counts)
     start = 0
     for key, size in (("q", n), ("acc", n), ("tyre", nt), ("c", nd), ("joint", m),

@@ -35,8 +35,11 @@ def _deriv(z2, v2, z1, v1, c, q, m2, m1, k, kt, w_static):
 
 @numba.njit(cache=True)
 def _integrate(code, road, dt, m2, m1, k, kt, c_passive, c_min, c_max, b1, b2, u, gain,
-               hold, tau, out):
+               hold, tau, out, dwell=0):
     """RK4 over all samples of ``road``; fills ``out`` (8 x n) and returns (switches, lift-offs).
+
+    ``dwell``: minimum integration steps between two switches of the command (0: none); a
+    switch asked for sooner is not made, the command is held.
 
     Rows of ``out``: z2, z1, z2', z1', z2'', z1'', dynamic tyre force, applied damping.
     """
@@ -52,6 +55,7 @@ def _integrate(code, road, dt, m2, m1, k, kt, c_passive, c_min, c_max, b1, b2, u
     c_act = c_cmd
     switch_level = 0.5 * (c_max - c_min)
     switches = 0
+    last_switch = -(2 ** 62)
     lift_offs = 0
     in_air = False
     lag = 1.0 - np.exp(-dt / tau) if tau > 0.0 else 1.0
@@ -62,7 +66,11 @@ def _integrate(code, road, dt, m2, m1, k, kt, c_passive, c_min, c_max, b1, b2, u
             c_new = damping_law(code, v2, v1, a2_meas, a1_meas, c_passive, c_min, c_max,
                                 b1, b2, u, gain)
             if switch_level > 0.0 and abs(c_new - c_cmd) > switch_level:
-                switches += 1
+                if dwell > 0 and i - last_switch < dwell:
+                    c_new = c_cmd  # the valve has not dwelt long enough: hold
+                else:
+                    switches += 1
+                    last_switch = i
             c_cmd = c_new
             # what the accelerometers read now (force of the damping in force until now)
             _, a2_meas, _, a1_meas = _deriv(z2, v2, z1, v1, c_act, q0, m2, m1, k, kt, w_static)
@@ -196,7 +204,8 @@ class QuarterCarResult:
         })
 
 
-_OPTION_NAMES = ("sample_rate_hz", "damper_time_constant_s", "mixed_weight", "mixed_gain")
+_OPTION_NAMES = ("sample_rate_hz", "damper_time_constant_s", "mixed_weight", "mixed_gain",
+                 "min_dwell_s")
 
 
 def controller_options(options: dict) -> ControllerOptions:
@@ -289,7 +298,7 @@ def simulate(car: QuarterCar, strategy: str, road_z, dt: float, **options) -> Qu
     switches, lift_offs = _integrate(
         code, road, dt, car.m_sprung, car.m_unsprung, car.k_suspension, car.k_tyre,
         car.c_passive, car.c_min, car.c_max, b1, b2, ctrl.mixed_weight, gain, hold,
-        ctrl.damper_time_constant_s, out)
+        ctrl.damper_time_constant_s, out, ctrl.dwell_steps(dt))
     return QuarterCarResult(
         strategy=strategy.strip().lower(), car=car, dt=dt, t=np.arange(road.size) * dt,
         body_displacement=out[0], wheel_displacement=out[1], body_velocity=out[2],

@@ -792,7 +792,8 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     cp = params.system(wheel_delays=wheel_delays).compile(G)
     gain = params.c_max if ctrl.mixed_gain is None else float(ctrl.mixed_gain)
     out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage, trajectory.accel, dt, hold,
-                 ctrl.damper_time_constant_s, ctrl.mixed_weight, gain, output_every)
+                 ctrl.damper_time_constant_s, ctrl.mixed_weight, gain, output_every,
+                 dwell_steps=ctrl.dwell_steps(dt))
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)
     return TrainResult(

@@ -431,6 +431,7 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
         "road_seed": cfg.road.seed, "road_dx_m": cfg.road.dx_m, "dt_s": VEHICLE_DT_S,
         "vehicle": f"models.train.TrainParams, {cfg.vehicle.describe()}",
         "damage": dataclasses.asdict(cfg.damage),
+        "control": dataclasses.asdict(cfg.control),
         "structures": {st.name: [dataclasses.asdict(ly) for ly in st.layers]
                        for st in cfg.structures},
         "axle_loads_kn": {name: round(load / 1e3, 3) for name, load in cfg.vehicle.axle_loads_n()},
@@ -479,12 +480,13 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     left, right = route_road(cfg, track_m=params.track_m)
     traj = train.Trajectory.from_frame(trajectory, VEHICLE_DT_S)
     res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
-                         output_every=OUTPUT_EVERY)
+                         output_every=OUTPUT_EVERY, controller=cfg.control.options())
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     wl = segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
                              res.static_wheel_load, cfg.segments)
     floor = res.floor_acceleration[:, :fft_length(res.floor_acceleration.shape[1])]
     cf = comfort_rows(floor, fs, res.floor_point_names)
+    cf["switches_per_s"] = res.switches_per_second  # the whole train's dampers, this trip
     sp = spectra_rows(floor, fs, res.floor_point_names)
     tag = dict(pattern=pattern, strategy=strategy, seed=int(trip))
     from pipeline.damage import path_loads

@@ -40,6 +40,7 @@ __all__ = [
     "SCHEMA",
     "VEHICLE_PRESETS",
     "ConfigError",
+    "ControlConfig",
     "DayType",
     "DemandBand",
     "RoadConfig",
@@ -301,6 +302,16 @@ SCHEMA = Table("", "route.toml", (
         Key("compare_wander_sd_m", "float", "wander of the comparison with human-driven "
             "traffic (VTI 892A: 0.14-0.43 m); 0 leaves the comparison out", "m", 0.25, 0, 1.0),
     ), required=False),
+    Table("control", "how the semi-active dampers are realised (route runs; `trackwear paper` "
+          "keeps the paper's ideal damper)", (
+        Key("damper_time_constant_s", "float", "first-order lag between command and delivered "
+            "damping (MR dampers 10-25 ms, Koo et al. 2004; 0: the ideal damper)", "s", 0.010,
+            0, 0.2),
+        Key("min_dwell_s", "float", "minimum time between two switches of a damper's command "
+            "(assumed: one time constant; 0: none)", "s", 0.010, 0, 1.0),
+        Key("sample_rate_hz", "float", "controller sample rate (zero-order hold)", "Hz", 1000.0,
+            0, 1000.0, True),
+    ), required=False),
     Table("schedule", "the nightly scheduled run (trackwear serve)", (
         Key("cron", "cron", "5-field cron expression", "", "30 1 * * *"),
         Key("timezone", "str", "time zone of the cron expression", "", "UTC"),
@@ -526,6 +537,23 @@ class DamageConfig:
 
 
 @dataclass(frozen=True)
+class ControlConfig:
+    """``[control]``: the damper as built (lag, dwell) and the controller's sample rate."""
+
+    damper_time_constant_s: float = 0.010
+    min_dwell_s: float = 0.010
+    sample_rate_hz: float = 1000.0
+
+    def options(self):
+        """The :class:`models.control.ControllerOptions` of the route's vehicle runs."""
+        from models.control import ControllerOptions
+
+        return ControllerOptions(sample_rate_hz=self.sample_rate_hz,
+                                 damper_time_constant_s=self.damper_time_constant_s,
+                                 min_dwell_s=self.min_dwell_s)
+
+
+@dataclass(frozen=True)
 class ScheduleConfig:
     """``[schedule]``: the nightly run's cron expression and time zone."""
 
@@ -570,6 +598,7 @@ class RouteConfig:
     structures: tuple = ()
     """The ``[[structures]]``: :class:`models.structures.PavementStructure`."""
     damage: DamageConfig = DamageConfig()
+    control: ControlConfig = ControlConfig()
 
     @property
     def route_dir(self) -> Path:
@@ -808,7 +837,8 @@ def load_route(route_dir_or_file) -> RouteConfig:
         segments=segments,
         schedule=ScheduleConfig(cron=doc["schedule"]["cron"],
                                 timezone=doc["schedule"]["timezone"]),
-        structures=structures, damage=damage)
+        structures=structures, damage=damage,
+        control=ControlConfig(**doc["control"]))
 
 
 def _unique(r: _Reader, names: list[str], where: str, what: str) -> None:

@@ -54,6 +54,9 @@ COLUMNS: dict[str, list[tuple[str, pa.DataType, str, str]]] = {
         ("crest_factor", pa.float64(), "", "peak / rms of the weighted acceleration"),
         ("l_aw_db", pa.float64(), "dB", "weighted vibration level of the seat (eq 4)"),
         ("reaction", pa.string(), "", "comfort reactions of Table 1 that apply, joined by '; '"),
+        ("switches_per_s", pa.float64(), "1/s",
+         "damper command switches per second of the trip, summed over the train's dampers "
+         "(the same on every point of a trip)"),
     ],
     "spectra": [
         ("pattern", pa.string(), "", "service pattern"),

@@ -318,7 +318,7 @@ class RouteData:
     strategies: list[str]
     horizons: list[int]
     segments: pd.DataFrame       # segment_id, chainage_start_m, chainage_end_m, length_m
-    comfort: pd.DataFrame        # strategy, a_w, evdv, crest_max, seat_a_w, l_aw_db, reactions, red
+    comfort: pd.DataFrame        # strategy, a_w, evdv, crest_max, switches_per_s, seat_a_w, l_aw_db, reactions, red
     comfort_points: pd.DataFrame  # strategy, point, a_w (lead car, per point)
     wheels: pd.DataFrame         # strategy, wheel, rms_n (route), every wheel
     table7: pd.DataFrame         # strategy, wheel, rms_n, reduction_pct (lead car's 4 wheels)
@@ -410,6 +410,11 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
                .reset_index())
     crest = cf.groupby("strategy", sort=False)["crest_factor"].max()
     comfort["crest_max"] = comfort["strategy"].map(crest)
+    if "switches_per_s" in cf:  # runs before the column existed have none
+        rate = cf.groupby("strategy", sort=False)["switches_per_s"].mean()
+        comfort["switches_per_s"] = comfort["strategy"].map(rate)
+    else:
+        comfort["switches_per_s"] = np.nan
     comfort["seat_a_w"] = comfort["a_w_m_s2"] / FLOOR_TO_SEAT
     comfort["l_aw_db"] = 20.0 * np.log10(comfort["seat_a_w"] / 1e-6)
     comfort["reactions"] = [tuple(comfort_reactions(a)) for a in comfort["seat_a_w"]]

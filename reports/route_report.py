@@ -710,6 +710,17 @@ def methods_section(doc: Story, r: ReportContext) -> None:
     if pav:
         doc.p("<b>Pavement coefficients of this run</b> (run parameters): " + escape(
             ", ".join(f"{k} = {_short(v)}" for k, v in pav.items())), "small")
+    ctl = d.info.parameters.get("control")
+    if ctl:
+        lag_ms = 1e3 * float(ctl.get("damper_time_constant_s", 0.0))
+        dwell_ms = 1e3 * float(ctl.get("min_dwell_s", 0.0))
+        rates = "; ".join(f"{rd.label(c.strategy)} {c.switches_per_s:.0f}"
+                          for c in d.comfort.itertuples() if np.isfinite(c.switches_per_s))
+        doc.p(f"<b>Dampers of this run</b> (route [control]): first-order lag {lag_ms:.0f} ms, "
+              f"minimum dwell between switches {dwell_ms:.0f} ms, controller "
+              f"{float(ctl.get('sample_rate_hz', 1000.0)):.0f} Hz; damping between the "
+              f"vehicle's c_min and c_max. Command switches per second (all dampers of the "
+              f"train): " + escape(rates or "not recorded") + ".", "small")
     doc.h2("Validity limits")
     for lim in VALIDITY_LIMITS:
         doc.p("• " + escape(lim), "small")

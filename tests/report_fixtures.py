@@ -135,6 +135,7 @@ def parameters(strategies=STRATEGIES) -> dict:
                    "rut_levels_mm": list(RUT_LEVELS), "cracking_level_pct": CRACKING_LEVEL,
                    "resolution_m": CELL_M, "wander_sd_m": 0.0,
                    "compare_wander_sd_m": WANDERS[1]},
+        "control": {"damper_time_constant_s": 0.01, "min_dwell_s": 0.01, "sample_rate_hz": 1000.0},
     }
 
 
@@ -437,9 +438,11 @@ def _comfort(rng, strategies) -> pd.DataFrame:
                     rows.append((pat, strat, seed, f"car{c}.{pos}_aisle", a_w,
                                  1.4 * a_w * 28800.0 ** 0.25, 1.32 * a_w * 610.0 ** 0.25,
                                  3.2 + 0.5 * rng.random(), 20 * math.log10(seat / 1e-6),
-                                 "; ".join(comfort_reactions(seat))))
+                                 "; ".join(comfort_reactions(seat)),
+                                 0.0 if strat == "passive" else 40.0 + seed))
     return pd.DataFrame(rows, columns=["pattern", "strategy", "seed", "point", "a_w_m_s2",
-                                       "evdv", "vdv", "crest_factor", "l_aw_db", "reaction"])
+                                       "evdv", "vdv", "crest_factor", "l_aw_db", "reaction",
+                                       "switches_per_s"])
 
 
 def _spectra(strategies) -> pd.DataFrame:

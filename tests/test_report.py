@@ -173,6 +173,9 @@ def test_every_section_is_in_the_text(run):
     for file, sha in rf.INPUT_HASHES.items():
         assert file in text and sha in text
     assert "deformation_exponent" in text and "0.813" in text
+    # the dampers of the run and each strategy's switching rate (issue 14)
+    assert "first-order lag 10 ms, minimum dwell between switches 10 ms" in text
+    assert "Passive 0;" in text.replace("\n", " ")
     # the aggregation rule is printed
     assert "weighted by trips per year" in text
     assert "sqrt(sum L_s rms_s^2 / sum L_s)" in text
