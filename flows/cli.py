@@ -31,13 +31,17 @@ def _compare(args) -> int:
     rows = []
     base = None
     for s in STRATEGIES:
-        r = quarter_car.simulate_on_profile(car, s, prof, speed, 1e-3, duration_s=args.seconds)
+        r = quarter_car.simulate_on_profile(car, s, prof, speed, 1e-3, duration_s=args.seconds,
+                                            damper_time_constant_s=args.lag_ms / 1e3,
+                                            min_dwell_s=args.dwell_ms / 1e3)
         sm = r.summary(skip_s=2.0)
         if base is None:
             base = sm
         rows.append((s, sm))
+    damper = ("ideal damper (the paper's)" if args.lag_ms == 0 and args.dwell_ms == 0 else
+              f"damper lag {args.lag_ms:g} ms, minimum dwell {args.dwell_ms:g} ms")
     print(f"Quarter car (paper lead car / 4), ISO 8608 class {args.road_class}, "
-          f"{args.speed_kmh:g} km/h, {args.seconds:g} s, seed {args.seed}")
+          f"{args.speed_kmh:g} km/h, {args.seconds:g} s, seed {args.seed}, {damper}")
     print(f"{'strategy':20s} {'rms body acc':>13s} {'rms tyre dyn':>13s} {'DLC':>7s} "
           f"{'vs passive':>11s} {'switch/s':>9s}")
     for s, sm in rows:
@@ -286,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--speed-kmh", type=float, default=60.0, help="constant speed [km/h]")
     c.add_argument("--seconds", type=float, default=120.0, help="simulated time [s]")
     c.add_argument("--seed", type=int, default=1, help="road profile seed")
+    c.add_argument("--lag-ms", type=float, default=0.0,
+                   help="damper first-order lag [ms] (default 0: the paper's ideal damper; "
+                        "routes use 10)")
+    c.add_argument("--dwell-ms", type=float, default=0.0,
+                   help="minimum dwell between switches [ms] (default 0; routes use 10)")
     c.set_defaults(func=_compare)
     return p
 
