@@ -271,7 +271,7 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
 
 @dataclasses.dataclass(frozen=True)
 class SignalWait:
-    """The train standing at a red signal: which, where, for how long."""
+    """The train standing at a signal: which, where, for how long."""
 
     tls_id: str
     chainage_m: float
@@ -279,22 +279,27 @@ class SignalWait:
     time_s: float       # since the train's insertion, when the wait began
 
 
-def _signal_ahead(v, vid: str, within_m: float = 40.0) -> tuple[str, str] | None:
-    """(tls id, state) of the next signal if it is within ``within_m`` and not green."""
-    ahead = v.getNextTLS(vid)
-    if not ahead:
-        return None
-    tls_id, _, dist, state = ahead[0]
-    if dist <= within_m and state not in ("G", "g"):
-        return tls_id, state
-    return None
+SIGNAL_REACH_M = 40.0
+"""A train standing still off a platform within this distance before a signal's stop line is
+waiting at that signal [m]."""
+
+
+def _signal_ahead(signals, chainage_m: float) -> str:
+    """The id of the route's signal whose stop line is just ahead (within
+    :data:`SIGNAL_REACH_M`), else "". Computed from the route geometry only: no query of
+    SUMO's state, so recording waits cannot change the simulation."""
+    for sig in signals:
+        if -1.0 <= sig.chainage_m - chainage_m <= SIGNAL_REACH_M:
+            return sig.tls_id
+    return ""
 
 
 def _blocked_cause(libsumo, spec: _TripSpec, stand: dict | None, now: float) -> str:
-    """Why the train stands: the signal ahead, the vehicle ahead, or nothing found."""
+    """Why the train stands: the signal ahead, the vehicle ahead, or nothing found (called
+    only when the trip fails, so its query of SUMO cannot change a result)."""
     v = libsumo.vehicle
     if stand is not None and stand.get("tls"):
-        return (f"it stood {now - stand['since']:.0f} s at the red signal {stand['tls']!r}: the "
+        return (f"it stood {now - stand['since']:.0f} s at the signal {stand['tls']!r}: the "
                 f"network's signal plan holds the route's movement longer than SUMO's "
                 f"teleport time; check that program (validate's smoke run reports waits over "
                 f"max_signal_wait_s = {spec.cfg.max_signal_wait_s:g} s)")
@@ -308,8 +313,9 @@ def _blocked_cause(libsumo, spec: _TripSpec, stand: dict | None, now: float) -> 
 def _drive(libsumo, spec: _TripSpec, horizon: float, what: str):
     """Step the started simulation until the train leaves the route; one row per step.
 
-    Also records every wait of the train at a red signal (:class:`SignalWait`), so that a
-    signal plan holding the train is named as the cause instead of "gridlock".
+    Also records every wait of the train at a signal (:class:`SignalWait`: standing still off a
+    platform just before a signal's stop line), so that a signal plan holding the train is named
+    as the cause instead of "gridlock".
     """
     cfg, v, sim = spec.cfg, libsumo.vehicle, libsumo.simulation
     rows: list[tuple[float, float, float, float, str, str]] = []
@@ -358,11 +364,11 @@ def _drive(libsumo, spec: _TripSpec, horizon: float, what: str):
         speed = v.getSpeed(TRAIN_ID)
         chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
         if speed < 0.1 and not at_stop:
-            signal = _signal_ahead(v, TRAIN_ID)
+            signal = _signal_ahead(spec.signals, chain)
             if stand is None:
-                stand = {"since": now, "at": chain, "tls": signal[0] if signal else ""}
+                stand = {"since": now, "at": chain, "tls": signal}
             elif signal and not stand["tls"]:
-                stand["tls"] = signal[0]
+                stand["tls"] = signal
         elif stand is not None:
             if stand["tls"]:
                 waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],

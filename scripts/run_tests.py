@@ -6,7 +6,8 @@ matters: process pools that spawn (Prefect's) re-import the main module in each 
 
 The suite runs on two pytest-xdist workers, one test file at a time per worker
 (``--dist loadfile``: a module's fixtures, such as the tutorial's commands or the flow's runs,
-run once). Most of its time is spent waiting on SUMO, Prefect and subprocesses, so two workers
+run once); ``tests/conftest.py`` puts the slowest files first so that they do not end the run
+alone. Most of its time is spent waiting on SUMO, Prefect and subprocesses, so two workers
 on two cores halve the wall time (11 min -> 7 min here). Pass ``-n 0`` (or your own ``-n``) to
 change that.
 """

@@ -27,6 +27,24 @@ def pytest_configure(config):
             f"repository as ../shared/peer/transitfeed-gtfs); provide them or unset CI")
 
 
+SLOW_FIRST = ("test_tutorial", "test_flow", "test_readme", "test_report", "test_traffic",
+              "test_onboard", "test_route_checks", "test_config")
+"""The slowest modules, slowest first (about 150, 270, 80, 80, 60, 25, 35 and 40 s)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the slowest modules first (a stable sort by module; tests keep their order inside a
+    module). With ``--dist loadfile`` on two workers (``scripts/run_tests.py``) the longest
+    files then start first instead of ending the run alone."""
+    rank = {m: i for i, m in enumerate(SLOW_FIRST)}
+
+    def key(item):
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        return rank.get(module, len(rank))
+
+    items.sort(key=key)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -161,7 +161,7 @@ def test_teleport_at_a_red_signal_names_the_signal_not_gridlock(tmp_path):
     msg = str(e.value)
     assert re.search(r"the train was teleported by SUMO near chainage 12[34]\d m on edge 'EB1'",
                      msg), msg
-    assert "at the red signal 'J2'" in msg and "gridlock" not in msg, msg
+    assert "at the signal 'J2'" in msg and "gridlock" not in msg, msg
 
 
 def test_smoke_run_of_the_demo_is_clean(tmp_path):
