@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -286,8 +287,6 @@ def check_routes_file(net_file: Path, routes: Path, where: str) -> int:
     TrafficConfigError
         duarouter's errors (they name the vehicle and the edge), or a file with no vehicle.
     """
-    import tempfile
-
     with tempfile.TemporaryDirectory(prefix="trackwear-duarouter-") as tmp:
         out = Path(tmp) / "checked.rou.xml"
         proc = subprocess.run(

@@ -50,6 +50,7 @@ from pipeline.service_day import WEEKDAYS, format_time
 from pipeline.sumo_network import (
     TRAIN_VCLASS,
     RouteGeometry,
+    bus_lanes,
     geometry_on,
     read_net,
     train_lanes,
@@ -228,17 +229,13 @@ class _Candidate:
     dist: float
 
 
-def _bus_lane(edge):
-    return next(ln for ln in edge.getLanes() if ln.allows(TRAIN_VCLASS))
-
-
 def _candidates(net, x: float, y: float, stop: str, where: str, limit: int = 8) -> list[_Candidate]:
     for radius in (SEARCH_RADIUS_M, 2 * SEARCH_RADIUS_M, 4 * SEARCH_RADIUS_M):
         found: dict[str, _Candidate] = {}
         for edge, _ in net.getNeighboringEdges(x, y, radius):
             if edge.getFunction() != "" or not edge.allows(TRAIN_VCLASS):
                 continue
-            lane = _bus_lane(edge)
+            lane = bus_lanes(edge)[0]
             pos, dist = lane.getClosestLanePosAndDist((x, y))
             if dist <= radius and (edge.getID() not in found or dist < found[edge.getID()].dist):
                 found[edge.getID()] = _Candidate(edge, lane, float(pos), float(dist))
@@ -260,7 +257,7 @@ def _leg(net, a: _Candidate, b: _Candidate, cache: dict) -> tuple[float, tuple]:
     cost, path = cache[key]
     if not path:
         return math.inf, ()
-    return cost - a.pos - (_bus_lane(b.edge).getLength() - b.pos), path
+    return cost - a.pos - (bus_lanes(b.edge)[0].getLength() - b.pos), path
 
 
 def _match_by_stops(net, cands: list[list[_Candidate]]) -> tuple[list[_Candidate], list]:
@@ -321,8 +318,8 @@ def _match_by_shape(net, shape_xy: list[tuple[float, float]],
     for a, b in zip(chosen, chosen[1:]):
         traced = tuple(edges[index[a.edge.getID()]:index[b.edge.getID()] + 1])
         shortest, path = _leg(net, a, b, cache)
-        traced_m = sum(_bus_lane(e).getLength() for e in traced[1:-1]) + \
-            (_bus_lane(a.edge).getLength() - a.pos) + b.pos if len(traced) > 1 else b.pos - a.pos
+        traced_m = sum(bus_lanes(e)[0].getLength() for e in traced[1:-1]) + \
+            (bus_lanes(a.edge)[0].getLength() - a.pos) + b.pos if len(traced) > 1 else b.pos - a.pos
         ids = [e.getID() for e in traced]
         reverses = any(x.lstrip("-") == y.lstrip("-") and x != y for x, y in zip(ids, ids[1:]))
         legs.append(path if reverses or traced_m > 1.1 * shortest + 20.0 else traced)
@@ -339,7 +336,7 @@ def _join(legs: Sequence[tuple], first) -> list:
     return path
 
 
-def _extend_upstream(net, path: list, room_m: float, first_start_m: float) -> list:
+def _extend_upstream(path: list, room_m: float, first_start_m: float) -> list:
     """Prepend upstream edges until the train fits behind the first platform."""
     have = first_start_m
     guard = 0
@@ -353,7 +350,7 @@ def _extend_upstream(net, path: list, room_m: float, first_start_m: float) -> li
             break
         pred = max(preds, key=lambda e: e.getLength())
         path.insert(0, pred)
-        have += _bus_lane(pred).getLength()
+        have += bus_lanes(pred)[0].getLength()
         guard += 1
     return path
 
@@ -681,7 +678,7 @@ def _onboard(feed, net_obj, net_file: Path, gtfs: Path, route_id: str, dirs, dir
                              f"order ({', '.join(seq)}) on {net_file}: the network's lanes or "
                              f"turns do not allow the line as timetabled")
         path = _join(legs, chosen[0].edge)
-        path = _extend_upstream(net_obj, path, platform + 10.0,
+        path = _extend_upstream(path, platform + 10.0,
                                 max(chosen[0].pos - 0.5 * platform, 0.0))
         edges = tuple(e.getID() for e in path)
         lanes, _, _ = train_lanes(net_obj, edges, where)

@@ -30,7 +30,7 @@ from pipeline.config import RouteConfig, SumoConfig, load_route
 
 __all__ = ["NETCONVERT_OPTIONS", "TRAIN_VCLASS", "BusStop", "RouteGeometry", "Signal", "TrafficConfigError",
            "TrafficSimulationError", "as_sumo_config", "build_network", "route_geometry",
-           "stop_chainages", "sumo_binary", "sumo_version", "train_lanes"]
+           "bus_lanes", "stop_chainages", "sumo_binary", "sumo_version", "train_lanes"]
 
 #: netconvert options always used; they are part of the network cache key.
 NETCONVERT_OPTIONS = (
@@ -268,7 +268,8 @@ TRAIN_VCLASS = "bus"
 """SUMO vehicle class of the train (its lanes must allow it)."""
 
 
-def _bus_lanes(edge) -> list:
+def bus_lanes(edge) -> list:
+    """The lanes of a sumolib edge the train may use, rightmost first."""
     return [ln for ln in edge.getLanes() if ln.allows(TRAIN_VCLASS)]
 
 
@@ -290,7 +291,7 @@ def train_lanes(net, route_edges: tuple[str, ...], where: str) -> tuple[list, li
     """
     edges = [net.getEdge(e) for e in route_edges]
     for i, edge in enumerate(edges):
-        if not _bus_lanes(edge):
+        if not bus_lanes(edge):
             raise TrafficConfigError(
                 f"{where}: edge {edge.getID()!r} has no lane that allows vClass {TRAIN_VCLASS!r} "
                 f"(lanes allow: {'; '.join(' '.join(sorted(ln.getPermissions())) or '-' for ln in edge.getLanes())})")
@@ -305,7 +306,7 @@ def train_lanes(net, route_edges: tuple[str, ...], where: str) -> tuple[list, li
                     f"{edge.getToNode().getID()!r}); consecutive route edges must be connected")
     # backwards: lanes of each edge from which the rest of the route is reachable lane by lane
     ok: list[set] = [set() for _ in edges]
-    ok[-1] = {ln.getID() for ln in _bus_lanes(edges[-1])}
+    ok[-1] = {ln.getID() for ln in bus_lanes(edges[-1])}
     for i in range(len(edges) - 2, -1, -1):
         for c in edges[i].getConnections(edges[i + 1]):
             if c.getToLane().getID() in ok[i + 1] and c.getFromLane().allows(TRAIN_VCLASS):
@@ -313,7 +314,7 @@ def train_lanes(net, route_edges: tuple[str, ...], where: str) -> tuple[list, li
     lanes, conns, changes = [], [], []
     current = None
     for i, edge in enumerate(edges):
-        candidates = [ln for ln in _bus_lanes(edge) if ln.getID() in ok[i]] or _bus_lanes(edge)
+        candidates = [ln for ln in bus_lanes(edge) if ln.getID() in ok[i]] or bus_lanes(edge)
         if current is None or current.getEdge() is not edge:
             current = candidates[0]
         lanes.append(current)
