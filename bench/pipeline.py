@@ -102,7 +102,8 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as out:
             t = time.perf_counter()
             subprocess.run([sys.executable, "-m", "flows.cli", "run", args.route, "--out", out,
-                            "--no-cache", "--strategies", ",".join(strategies)], check=True,
+                            "--no-cache", "--seeds", "1",  # as the timed stages above
+                            "--strategies", ",".join(strategies)], check=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             print(f"`trackwear run --no-cache` (Prefect, process pool of 2, report): "
                   f"{time.perf_counter() - t:.1f} s")

@@ -186,6 +186,38 @@ def _serve(args) -> int:
     return 0
 
 
+def _tune(args) -> int:
+    """Tune each damper law's parameters for a route: the Pareto front of the rms dynamic tyre
+    load against the lead car's comfort, searched on a quarter-car surrogate driven by the
+    route's own SUMO speeds and road, its knee and end points verified on the train model.
+    Writes the `tuning` dataset, a [[control.laws]] snippet to paste into route.toml, and a
+    PDF with the Pareto chart."""
+    from pipeline import assess, tune
+
+    if args.run_id is not None:
+        from pipeline.datasets import check_name
+
+        check_name("--run-id", args.run_id)
+    run_id = args.run_id or "tune-" + assess.new_run_id()
+    result = tune.tune(args.route_dir, args.out, budget_min=args.budget_min,
+                       strategies=args.strategies, workers=args.workers, seed=args.seed,
+                       max_patterns=args.patterns,
+                       progress=lambda msg: print(msg, flush=True))
+    paths = tune.write_outputs(args.out, result, run_id)
+    t = result.timings
+    print(f"tuning {run_id}: {t['evaluations']} evaluations, {t['train_runs']} train runs, "
+          f"{t['total_s'] / 60:.1f} min; comfort objective {result.comfort_metric}")
+    ag = result.agreement
+    print(f"surrogate vs train at the default parameters: road rho "
+          f"{ag['road']['spearman']:.2f}, comfort rho {ag['comfort']['spearman']:.2f}")
+    s = result.summary
+    print("beats passive on both (train, verified): "
+          + (", ".join(s.get("beats_passive_train") or []) or "none"))
+    for k, v in paths.items():
+        print(f"  {k}: {v}")
+    return 0
+
+
 def _paper(args) -> int:
     """The paper's case beside its Tables 4, 6, 7 and 9."""
     from pipeline import paper
@@ -214,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("route_dir", help="route folder holding route.toml")
     r.add_argument("--out", default="out", help="output folder for datasets and reports (default out)")
     r.add_argument("--strategies", type=_strategies, default=list(STRATEGIES),
-                   help="comma-separated damper strategies (default all eight: "
+                   help=f"comma-separated damper strategies (default all {len(STRATEGIES)}: "
                         + ",".join(STRATEGIES) + "); passive is always included")
     r.add_argument("--years", type=_years, default=None,
                    help="assessment horizons in years, e.g. 1,5,10 (default the route's)")
@@ -276,6 +308,22 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--register-only", action="store_true",
                     help="create the deployments on the server and exit instead of serving")
     sv.set_defaults(func=_serve)
+
+    tu = sub.add_parser("tune", help="tune each damper law for a route (Pareto front)",
+                        description=_tune.__doc__)
+    tu.add_argument("route_dir", help="route folder holding route.toml")
+    tu.add_argument("--out", default="out", help="output folder (default out)")
+    tu.add_argument("--budget-min", type=float, default=10.0,
+                    help="wall-time budget of the whole tuning [min] (default 10)")
+    tu.add_argument("--strategies", type=_strategies, default=None,
+                    help="laws to tune (default all); passive is always included")
+    tu.add_argument("--workers", type=_positive, default=None,
+                    help="worker processes (default 2)")
+    tu.add_argument("--patterns", type=_positive, default=3,
+                    help="the most travelled service patterns to drive (default 3)")
+    tu.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    tu.add_argument("--run-id", default=None, help="run id (default tune-<UTC time>-<suffix>)")
+    tu.set_defaults(func=_tune)
 
     pp = sub.add_parser("paper", help="the paper's case beside its Tables 4, 6, 7, 9",
                         description=_paper.__doc__)

@@ -19,7 +19,13 @@ wheel ADD (in ``gh-add``)    ``z1dd * v_d < 0``                        eq 41
 ``gh-add``                   GH if ``z1dd^2 - b1^2 z1d^2 >= 0`` else wheel ADD  eq 40
 ``improved-sh-gh-add``       SH-ADD if ``z1dd > 0``, GH-ADD if ``z1dd < 0``  eq 45
 ``mixed-sh-gh``              continuous, see :func:`mixed_sh_gh`        eq 35
+``clipped-hybrid``           continuous, see :func:`clipped_hybrid`     (none)
 ============================ ========================================= =========
+
+``clipped-hybrid`` is not the paper's: it is the clipped (semi-active) realisation of an ideal
+linear damper plus sky-hook plus ground-hook, a continuous family that contains passive
+(gain 0) and so lets the tuning (:mod:`pipeline.tune`) answer whether any setting beats passive
+on both road and comfort.
 
 Choices where the paper's typography is not physical (documented per function):
 
@@ -132,6 +138,82 @@ class ControllerOptions:
                 f"sample_rate_hz ({self.sample_rate_hz!r}) exceeds the integration rate 1/dt "
                 f"({1.0 / dt:g} Hz); lower sample_rate_hz or dt")
         return n
+
+
+LAW_PARAMETERS = ("c_passive", "c_min", "c_max", "b1", "b2", "u", "gain")
+"""Every parameter a law can be given (:class:`LawParams`), in the compiled laws' order."""
+
+
+@dataclass(frozen=True)
+class LawParams:
+    """One law's own parameter values (tuned per route); None keeps the vehicle's value.
+
+    Parameters
+    ----------
+    c_passive : float, optional
+        Passive damping [N s/m]; the base damping of ``clipped-hybrid``.
+    c_min, c_max : float, optional
+        The range the law commands [N s/m]; it must lie inside the damper's physical range
+        (the vehicle's ``c_min``, ``c_max``), checked where the law is applied.
+    b1, b2 : float, optional
+        Crossover angular frequencies of GH-ADD (eq 40) and SH-ADD (eq 36) [rad/s]; default
+        2 pi w4 and 2 pi w1 of each car (:func:`models.vehicle.switching_thresholds`).
+    u : float, optional
+        Sky-hook weight of eq 35 and of ``clipped-hybrid``, 0 <= u <= 1.
+    gain : float, optional
+        Gain G of eq 35 and of ``clipped-hybrid`` [N s/m].
+
+    Raises
+    ------
+    ValueError
+        Naming the field when a value is negative, not finite, u is outside [0, 1], a crossover
+        frequency is not positive, or c_min exceeds c_max.
+    """
+
+    c_passive: float | None = None
+    c_min: float | None = None
+    c_max: float | None = None
+    b1: float | None = None
+    b2: float | None = None
+    u: float | None = None
+    gain: float | None = None
+
+    def __post_init__(self) -> None:
+        for f in LAW_PARAMETERS:
+            v = getattr(self, f)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                    or v < 0:
+                raise ValueError(f"LawParams.{f} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, f, float(v))
+        for f in ("b1", "b2"):
+            if getattr(self, f) is not None and getattr(self, f) <= 0:
+                raise ValueError(f"LawParams.{f} must be > 0 rad/s, got {getattr(self, f)!r}")
+        if self.u is not None and self.u > 1:
+            raise ValueError(f"LawParams.u must be in [0, 1], got {self.u!r}")
+        if self.c_min is not None and self.c_max is not None and self.c_min > self.c_max:
+            raise ValueError(f"LawParams.c_min ({self.c_min!r}) exceeds c_max ({self.c_max!r})")
+
+    def given(self) -> dict[str, float]:
+        """The parameters set (not None), in :data:`LAW_PARAMETERS` order."""
+        return {f: getattr(self, f) for f in LAW_PARAMETERS if getattr(self, f) is not None}
+
+    def resolve(self, c_passive: float, c_min: float, c_max: float, b1: float, b2: float,
+                u: float, gain: float) -> tuple[float, ...]:
+        """(c_passive, c_min, c_max, b1, b2, u, gain) with these values over the defaults given.
+
+        Raises
+        ------
+        ValueError
+            If the resulting c_min exceeds c_max.
+        """
+        base = dict(zip(LAW_PARAMETERS, (c_passive, c_min, c_max, b1, b2, u, gain)))
+        base.update(self.given())
+        if base["c_min"] > base["c_max"]:
+            raise ValueError(f"law parameters give c_min ({base['c_min']!r}) above c_max "
+                             f"({base['c_max']!r})")
+        return tuple(float(base[f]) for f in LAW_PARAMETERS)
 
 
 # --- the laws, compiled; each returns a damping coefficient [N s/m] -------------------------
@@ -265,6 +347,43 @@ def improved_sh_gh_add_law(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2
     return sh_add(z2d, z2dd, v_d, c_min, c_max, b2)
 
 
+@numba.njit(cache=True, inline="always")
+def clipped_hybrid(z2d, z1d, v_d, c_base, c_min, c_max, u, gain):
+    """Clipped hybrid damper: passive + sky-hook + ground-hook force, clipped (not the paper's).
+
+    The ideal (active) force this damper tries to deliver, as damping force ``c v_d`` opposing
+    the stroke velocity ``v_d = z2' - z1'``, is
+
+        c v_d = c_base v_d + G [u z2' - (1 - u) z1']
+
+    (a linear damper ``c_base``, a sky-hook ``u G`` on the body and a ground-hook ``(1 - u) G``
+    on the wheel). A semi-active damper can only dissipate, within its range, so
+    ``c = clip(c_base + G (u z2' - (1 - u) z1') / v_d, c_min, c_max)``: the clipped-optimal
+    realisation of Tseng and Hedrick (1994, "Semi-active control laws - optimal and
+    sub-optimal", Vehicle System Dynamics 23(1), 545-569) applied to the hybrid sky-hook /
+    ground-hook reference of Goncalves and Ahmadian (2003, "A hybrid control policy for
+    semi-active vehicle suspensions", Shock and Vibration 10(1), 59-69). Unlike eq 35 the
+    terms are summed before clipping, and the linear term makes ``G = 0`` the passive damper
+    ``c_base`` exactly: the family runs continuously from passive to sky-hook and ground-hook.
+    At ``v_d = 0`` the damper cannot produce force; ``clip(c_base)`` is commanded.
+    """
+    if v_d == 0.0:
+        c = c_base
+    else:
+        c = c_base + gain * (u * z2d - (1.0 - u) * z1d) / v_d
+    if c < c_min:
+        return c_min
+    if c > c_max:
+        return c_max
+    return c
+
+
+@numba.njit(cache=True, inline="always")
+def clipped_hybrid_law(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, gain):
+    """Clipped hybrid, base damping ``c_passive`` (:func:`clipped_hybrid`; not the paper's)."""
+    return clipped_hybrid(z2d, z1d, z2d - z1d, c_passive, c_min, c_max, u, gain)
+
+
 # --- the table ----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -289,6 +408,11 @@ class Law:
     fn : numba dispatcher
         The compiled law, signature ``(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2,
         u, gain) -> c [N s/m]``.
+    parameters : tuple of str
+        The :class:`LawParams` fields the law reads: what ``trackwear tune`` searches and what
+        ``[[control.laws]]`` may set for it.
+    reference : str
+        Source of a law that is not the paper's ("" for the paper's own laws).
     """
 
     name: str
@@ -298,26 +422,35 @@ class Law:
     colour: str
     summary: str
     fn: object
+    parameters: tuple[str, ...] = ()
+    reference: str = ""
 
 
 LAWS = (
     Law("passive", "Passive", (), False, "#000000",
-        "constant passive damping", passive_law),
+        "constant passive damping", passive_law, ("c_passive",)),
     Law("sh", "SH", ("32",), False, "#E69F00",
-        "switched sky-hook on body velocity", sh_law),
+        "switched sky-hook on body velocity", sh_law, ("c_min", "c_max")),
     Law("gh", "GH", ("33",), False, "#56B4E9",
-        "switched ground-hook on wheel velocity", gh_law),
+        "switched ground-hook on wheel velocity", gh_law, ("c_min", "c_max")),
     Law("add", "ADD", ("34",), True, "#009E73",
-        "acceleration-driven damper on body acceleration", add_law),
+        "acceleration-driven damper on body acceleration", add_law, ("c_min", "c_max")),
     Law("sh-add", "SH-ADD", ("36", "32", "34"), True, "#0072B2",
-        "sky-hook or ADD by the body's crossover frequency", sh_add_law),
+        "sky-hook or ADD by the body's crossover frequency", sh_add_law,
+        ("c_min", "c_max", "b2")),
     Law("gh-add", "GH-ADD", ("40", "33", "41"), True, "#D55E00",
-        "ground-hook or wheel ADD by the wheel's crossover frequency", gh_add_law),
+        "ground-hook or wheel ADD by the wheel's crossover frequency", gh_add_law,
+        ("c_min", "c_max", "b1")),
     Law("mixed-sh-gh", "Mixed SH-GH", ("35",), False, "#CC79A7",
-        "continuous blend of sky-hook and ground-hook (u = 0.3)", mixed_sh_gh_law),
+        "continuous blend of sky-hook and ground-hook (u = 0.3)", mixed_sh_gh_law,
+        ("c_min", "c_max", "u", "gain")),
     Law("improved-sh-gh-add", "Improved SH-GH-ADD", ("45", "36", "40"), True, "#7F3C8D",
         "SH-ADD while the wheel accelerates up, GH-ADD while it accelerates down",
-        improved_sh_gh_add_law),
+        improved_sh_gh_add_law, ("c_min", "c_max", "b1", "b2")),
+    Law("clipped-hybrid", "Clipped hybrid", (), False, "#999999",
+        "passive plus sky-hook plus ground-hook force, clipped to the damper's range "
+        "(not the paper's)", clipped_hybrid_law, ("c_passive", "c_min", "c_max", "u", "gain"),
+        "Tseng & Hedrick 1994 (clipped optimal); Goncalves & Ahmadian 2003 (hybrid SH-GH)"),
 )
 """Every control law, once. The row index is the compiled strategy code."""
 
@@ -347,6 +480,7 @@ _SH_ADD = _code(sh_add_law)
 _GH_ADD = _code(gh_add_law)
 _MIXED_SH_GH = _code(mixed_sh_gh_law)
 _IMPROVED = _code(improved_sh_gh_add_law)
+_CLIPPED = _code(clipped_hybrid_law)
 
 
 def strategy_code(strategy: str) -> int:
@@ -413,7 +547,7 @@ def damping_law(code, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, 
     b1, b2 : float
         Crossover angular frequencies of GH-ADD and SH-ADD [rad/s] (eqs 40, 36).
     u, gain : float
-        Weight [-] and gain [N s/m] of mixed SH-GH (eq 35).
+        Weight [-] and gain [N s/m] of mixed SH-GH (eq 35) and of the clipped hybrid law.
 
     Raises
     ------
@@ -443,6 +577,9 @@ def damping_law(code, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, 
     if code == _IMPROVED:
         return improved_sh_gh_add_law(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u,
                                       gain)
+    if code == _CLIPPED:
+        return clipped_hybrid_law(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u,
+                                  gain)
     raise ValueError("damping_law: unknown strategy code (not a row of models.control.LAWS)")
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from models.control import ControllerOptions, damping_law, strategy_code
+from models.control import ControllerOptions, LawParams, damping_law, strategy_code
 from models.vehicle import QuarterCar, switching_thresholds
 
 
@@ -253,7 +253,8 @@ def check_signal(name: str, x, min_len: int = 2) -> np.ndarray:
     return a
 
 
-def simulate(car: QuarterCar, strategy: str, road_z, dt: float, **options) -> QuarterCarResult:
+def simulate(car: QuarterCar, strategy: str, road_z, dt: float, *,
+             law_params: LawParams | None = None, **options) -> QuarterCarResult:
     """Simulate a quarter car with damper strategy ``strategy`` over a road input.
 
     Parameters
@@ -269,6 +270,9 @@ def simulate(car: QuarterCar, strategy: str, road_z, dt: float, **options) -> Qu
         Controller options (:class:`models.control.ControllerOptions` fields:
         ``sample_rate_hz``, ``damper_time_constant_s``, ``mixed_weight``, ``mixed_gain``), or
         ``controller=ControllerOptions(...)``.
+    law_params : models.control.LawParams, optional
+        The law's own parameters (tuned per route) over the car's values and the controller's
+        u and gain; None (default) keeps those.
 
     Returns
     -------
@@ -294,10 +298,12 @@ def simulate(car: QuarterCar, strategy: str, road_z, dt: float, **options) -> Qu
     hold = ctrl.hold_steps(dt)
     b1, b2 = switching_thresholds(car)
     gain = car.c_max if ctrl.mixed_gain is None else float(ctrl.mixed_gain)
+    c_passive, c_min, c_max, b1, b2, u, gain = (law_params or LawParams()).resolve(
+        car.c_passive, car.c_min, car.c_max, b1, b2, ctrl.mixed_weight, gain)
     out = np.empty((8, road.size))
     switches, lift_offs = _integrate(
         code, road, dt, car.m_sprung, car.m_unsprung, car.k_suspension, car.k_tyre,
-        car.c_passive, car.c_min, car.c_max, b1, b2, ctrl.mixed_weight, gain, hold,
+        c_passive, c_min, c_max, b1, b2, u, gain, hold,
         ctrl.damper_time_constant_s, out, ctrl.dwell_steps(dt))
     return QuarterCarResult(
         strategy=strategy.strip().lower(), car=car, dt=dt, t=np.arange(road.size) * dt,

@@ -25,6 +25,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from models import multibody as mb
-from models.control import STRATEGIES, strategy_code
+from models.control import STRATEGIES, LawParams, strategy_code
 from models.quarter_car import check_dt, controller_options
 from models.vehicle import G, QuarterCar, switching_thresholds
 
@@ -296,10 +297,14 @@ class TrainParams:
         c = self.cars[i]
         return c.m_sprung * c.cg_height_m + c.m_unsprung * self.tyre_radius_m
 
-    def system(self, wheel_delays: bool = True) -> mb.MultibodySystem:
+    def system(self, wheel_delays: bool = True,
+               thresholds: tuple[float | None, float | None] = (None, None)
+               ) -> mb.MultibodySystem:
         """The :class:`models.multibody.MultibodySystem` of this train.
 
         ``wheel_delays=False`` puts every tyre at the nose chainage (no wheelbase filtering).
+        ``thresholds`` (b1, b2) [rad/s] replace each car's own crossover frequencies where not
+        None (tuned law parameters).
         """
         bodies, springs, dampers, tyres, joints, sensors, loads = [], [], [], [], [], [], []
         offsets = self.wheel_offset_m
@@ -309,6 +314,8 @@ class TrainParams:
             bodies.append(mb.RigidBody(c.name, c.m_sprung, c.i_pitch, c.i_roll))
         for i, c in enumerate(self.cars):
             b1, b2 = switching_thresholds(self.quarter_car(i))
+            b1 = b1 if thresholds[0] is None else float(thresholds[0])
+            b2 = b2 if thresholds[1] is None else float(thresholds[1])
             for a in range(2):
                 x = c.x_ahead_of_cg(c.axle_from_front_m[a])
                 for s, side in enumerate(SIDES):
@@ -739,7 +746,7 @@ def _tracks(road_left, road_right):
 
 def simulate(params: TrainParams, strategy: str, road_left, road_right, trajectory: Trajectory,
              dt: float, *, output_every: int = 1, wheel_delays: bool = True,
-             **options) -> TrainResult:
+             law_params: LawParams | None = None, **options) -> TrainResult:
     """Simulate the train with damper strategy ``strategy`` at every corner.
 
     Parameters
@@ -763,6 +770,10 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     **options
         Controller options as in :func:`models.quarter_car.simulate` (``sample_rate_hz``,
         ``damper_time_constant_s``, ``mixed_weight``, ``mixed_gain``, or ``controller=``).
+    law_params : models.control.LawParams, optional
+        The law's own parameters (tuned per route), applied at every corner: c_passive, c_min,
+        c_max replace the train's, b1 and b2 every car's, u and gain the controller's. The range
+        must lie inside the train's physical range (``params.c_min``, ``params.c_max``).
 
     Returns
     -------
@@ -789,10 +800,23 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     ctrl = controller_options(options)
     hold = ctrl.hold_steps(dt)
     tracks, x0, dx, nn = _tracks(road_left, road_right)
-    cp = params.system(wheel_delays=wheel_delays).compile(G)
     gain = params.c_max if ctrl.mixed_gain is None else float(ctrl.mixed_gain)
+    u = ctrl.mixed_weight
+    thresholds = (None, None)
+    if law_params is not None and law_params.given():
+        lp = law_params.given()
+        lo = lp.get("c_min", params.c_min)
+        hi = lp.get("c_max", params.c_max)
+        if lo < params.c_min - 1e-9 or hi > params.c_max + 1e-9:
+            raise ValueError(f"law_params range [{lo:g}, {hi:g}] N s/m lies outside the "
+                             f"damper's physical range [{params.c_min:g}, {params.c_max:g}]")
+        c_passive, c_min, c_max, b1, b2, u, gain = law_params.resolve(
+            params.c_passive, params.c_min, params.c_max, math.nan, math.nan, u, gain)
+        params = dataclasses.replace(params, c_passive=c_passive, c_min=c_min, c_max=c_max)
+        thresholds = (lp.get("b1"), lp.get("b2"))
+    cp = params.system(wheel_delays=wheel_delays, thresholds=thresholds).compile(G)
     out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage, trajectory.accel, dt, hold,
-                 ctrl.damper_time_constant_s, ctrl.mixed_weight, gain, output_every,
+                 ctrl.damper_time_constant_s, u, gain, output_every,
                  dwell_steps=ctrl.dwell_steps(dt))
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)

@@ -432,6 +432,7 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
         "vehicle": f"models.train.TrainParams, {cfg.vehicle.describe()}",
         "damage": dataclasses.asdict(cfg.damage),
         "control": dataclasses.asdict(cfg.control),
+        "law_parameters": law_parameters(cfg, strategies),
         "structures": {st.name: [dataclasses.asdict(ly) for ly in st.layers]
                        for st in cfg.structures},
         "axle_loads_kn": {name: round(load / 1e3, 3) for name, load in cfg.vehicle.axle_loads_n()},
@@ -441,6 +442,31 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
                 pattern_passes=pattern_passes, traffic_jobs=tuple(jobs),
                 input_hashes=cfg.input_hashes(),
                 parameters=json.loads(json.dumps(parameters, default=str)))
+
+
+def law_parameters(cfg: RouteConfig, strategies: Sequence[str]) -> dict[str, dict]:
+    """Per strategy, the values of the parameters its law reads in this route's runs.
+
+    ``{strategy: {"tuned": bool, parameter: value, ...}}``; b1 and b2 are the lead car's
+    (each car uses its own unless tuned), u and gain the controller's unless tuned.
+    """
+    from models.control import law
+    from models.vehicle import switching_thresholds
+
+    params = cfg.vehicle.train_params()
+    b1, b2 = switching_thresholds(params.quarter_car(0))
+    ctrl = cfg.control.options()
+    gain = params.c_max if ctrl.mixed_gain is None else ctrl.mixed_gain
+    out = {}
+    for s in strategies:
+        lp = cfg.control.law_params(s)
+        values = dict(zip(("c_passive", "c_min", "c_max", "b1", "b2", "u", "gain"),
+                          (params.c_passive, params.c_min, params.c_max, b1, b2,
+                           ctrl.mixed_weight, gain)))
+        if lp is not None:
+            values.update(lp.given())
+        out[s] = {"tuned": lp is not None, **{k: float(values[k]) for k in law(s).parameters}}
+    return out
 
 
 def run_traffic(sumo: SumoConfig, job: dict, cache_dir=None) -> pd.DataFrame:
@@ -480,7 +506,8 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     left, right = route_road(cfg, track_m=params.track_m)
     traj = train.Trajectory.from_frame(trajectory, VEHICLE_DT_S)
     res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
-                         output_every=OUTPUT_EVERY, controller=cfg.control.options())
+                         output_every=OUTPUT_EVERY, controller=cfg.control.options(),
+                         law_params=cfg.control.law_params(strategy))
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     wl = segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
                              res.static_wheel_load, cfg.segments)

@@ -113,6 +113,12 @@ class Table:
         return None
 
 
+def _strategy_names() -> tuple[str, ...]:
+    from models.control import STRATEGIES
+
+    return STRATEGIES
+
+
 TRAIN_VEHICLE_KEYS = (
     Key("length_m", "float", "overall length (CRRC ART 3 cars: 31.64 m)", "m", 31.64, 0, None, True),
     Key("width_m", "float", "body width", "m", 2.65, 0, None, True),
@@ -220,7 +226,7 @@ SCHEMA = Table("", "route.toml", (
             default=None),
         Key("route_edges", "str-list", "SUMO edge ids the train drives, first to last"),
         Key("step_length_s", "float", "SUMO simulation step", "s", 0.5, 0, 5, True),
-        Key("sample_trips", "int", "sample trips (seeds) per service pattern", "", 1, 1, 1000),
+        Key("sample_trips", "int", "sample trips (seeds) per service pattern", "", 3, 1, 1000),
         Key("warmup_s", "float", "background traffic runs this long before the train's window",
             "s", 300.0, 0),
         Key("depart_window_s", "float", "train departs U(0, window) after the warm-up", "s",
@@ -311,6 +317,25 @@ SCHEMA = Table("", "route.toml", (
             "(assumed: one time constant; 0: none)", "s", 0.010, 0, 1.0),
         Key("sample_rate_hz", "float", "controller sample rate (zero-order hold)", "Hz", 1000.0,
             0, 1000.0, True),
+        Table("laws", "one law's own parameters, tuned for this route (`trackwear tune` writes "
+              "this table); a key left out keeps the vehicle's value", (
+            Key("strategy", "str", "the damper strategy these parameters are for", "", REQUIRED,
+                choices=_strategy_names()),
+            Key("c_passive", "float", "passive damping; the base damping of clipped-hybrid",
+                "N s/m", None, 0),
+            Key("c_min", "float", "lowest damping the law commands (inside the vehicle's "
+                "c_min..c_max)", "N s/m", None, 0),
+            Key("c_max", "float", "highest damping the law commands (inside the vehicle's "
+                "c_min..c_max)", "N s/m", None, 0),
+            Key("b1", "float", "GH-ADD crossover frequency (eq 40; default 2 pi w4)", "rad/s",
+                None, 0, None, True),
+            Key("b2", "float", "SH-ADD crossover frequency (eq 36; default 2 pi w1)", "rad/s",
+                None, 0, None, True),
+            Key("u", "float", "sky-hook weight of mixed-sh-gh and clipped-hybrid (default 0.3)",
+                "", None, 0, 1),
+            Key("gain", "float", "gain G of mixed-sh-gh and clipped-hybrid (default the "
+                "vehicle's c_max)", "N s/m", None, 0),
+        ), array=True, required=False),
     ), required=False),
     Table("schedule", "the nightly scheduled run (trackwear serve)", (
         Key("cron", "cron", "5-field cron expression", "", "30 1 * * *"),
@@ -543,6 +568,17 @@ class ControlConfig:
     damper_time_constant_s: float = 0.010
     min_dwell_s: float = 0.010
     sample_rate_hz: float = 1000.0
+    laws: tuple = ()
+    """``[[control.laws]]``: (strategy, {parameter: value}) pairs, one per tuned law."""
+
+    def law_params(self, strategy: str):
+        """The :class:`models.control.LawParams` of ``strategy`` (None: not tuned here)."""
+        from models.control import LawParams
+
+        for name, values in self.laws:
+            if name == strategy:
+                return LawParams(**dict(values))
+        return None
 
     def options(self):
         """The :class:`models.control.ControllerOptions` of the route's vehicle runs."""
@@ -838,7 +874,44 @@ def load_route(route_dir_or_file) -> RouteConfig:
         schedule=ScheduleConfig(cron=doc["schedule"]["cron"],
                                 timezone=doc["schedule"]["timezone"]),
         structures=structures, damage=damage,
-        control=ControlConfig(**doc["control"]))
+        control=_control(r, doc["control"], vehicle))
+
+
+def _control(r: _Reader, c: dict, vehicle: VehicleConfig) -> ControlConfig:
+    from models.control import LawParams, law
+
+    params = vehicle.train_params()
+    laws = []
+    seen = set()
+    for i, row in enumerate(c["laws"]):
+        w = f"control.laws[{i}]"
+        name = row["strategy"]
+        if name in seen:
+            r.fail(f"{w}.strategy", f"strategy {name!r} has parameters twice")
+        seen.add(name)
+        allowed = law(name).parameters
+        values = {k: v for k, v in row.items() if k != "strategy" and v is not None}
+        for k in values:
+            if k not in allowed:
+                r.fail(f"{w}.{k}", f"{name} does not read {k}; its parameters: "
+                                   f"{', '.join(allowed)}")
+        for k in ("c_min", "c_max"):
+            if k in values and not (params.c_min - 1e-9 <= values[k] <= params.c_max + 1e-9):
+                r.fail(f"{w}.{k}", f"must lie inside the damper's physical range, the vehicle's "
+                                   f"c_min..c_max = {params.c_min:g}..{params.c_max:g} N s/m; "
+                                   f"got {values[k]:g}")
+        lo = values.get("c_min", params.c_min)
+        hi = values.get("c_max", params.c_max)
+        if lo > hi:
+            r.fail(f"{w}.c_min", f"({lo:g}) exceeds c_max ({hi:g})")
+        try:
+            LawParams(**values)
+        except ValueError as exc:
+            r.fail(w, str(exc))
+        laws.append((name, tuple(values.items())))
+    return ControlConfig(damper_time_constant_s=c["damper_time_constant_s"],
+                         min_dwell_s=c["min_dwell_s"], sample_rate_hz=c["sample_rate_hz"],
+                         laws=tuple(laws))
 
 
 def _unique(r: _Reader, names: list[str], where: str, what: str) -> None:

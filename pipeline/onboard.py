@@ -475,7 +475,7 @@ def _route_toml(name: str, title: str, route_id: str, direction: int, start, gtf
         "]",
         f"# {len(edges)} edges, {length_m:.1f} m, {len(geometry.signals)} signals",
         "step_length_s = 0.5",
-        "sample_trips = 1",
+        "sample_trips = 3                     # seeds per pattern: the report's P50 / P95",
         "warmup_s = 300",
         "depart_window_s = 90",
         "max_trip_s = 1800",

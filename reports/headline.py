@@ -13,7 +13,8 @@ inside the model's calibration (``valid``):
 * the ranking (``rankings``, seed -1, longest horizon): invalid route values are listed, never
   ranked; the effect is 100 (1 - x / passive) [%]; the seed-to-seed spread is max - min (and the
   standard deviation) of the per-seed route values (seed >= 0); two strategies whose difference
-  is smaller than the larger of their spreads are indistinguishable;
+  is smaller than the larger of their spreads are indistinguishable; the per-seed route values
+  themselves (``seed_values``) give the P50 / P95 band (:mod:`reports.uncertainty`);
 * the recommendation is the first-ranked valid strategy, or none ("no recommendation: all
   results outside calibration");
 * wander: the route value (worst segment's 95th percentile, rut segments valid at both
@@ -147,6 +148,8 @@ class HeadlineData:
     ranking_horizon: int          # the horizon of the ranking (longest inside calibration)
     sensitivity: pd.DataFrame     # case, label, route_value, unit, valid, change_pct
     levels: dict                  # unit -> intervention levels
+    seed_values: pd.DataFrame | None = None  # ranking horizon, seed >= 0: strategy, seed,
+    # route_value, valid (the per-seed route values behind the spread and the P50 / P95 band)
 
     @property
     def no_recommendation(self) -> str:
@@ -268,7 +271,9 @@ def load_headline(frames: Mapping[str, pd.DataFrame], parameters: Mapping,
         interventions=iv, ranking=ranking, best=best, n_seeds=len(seeds),
         route_values=route_values, wander=wander, wander_excluded=excluded,
         wander_horizon=wander_h, ranking_horizon=rank_h,
-        sensitivity=sens.reset_index(drop=True), levels=levels)
+        sensitivity=sens.reset_index(drop=True), levels=levels,
+        seed_values=at_h.loc[at_h["seed"] >= 0, ["strategy", "seed", "route_value", "valid"]]
+        .sort_values(["strategy", "seed"], kind="stable").reset_index(drop=True))
 
 
 def _rank(at_h: pd.DataFrame, strategies: Sequence[str], unit: str) -> list[RankedStrategy]:

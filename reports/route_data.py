@@ -16,6 +16,10 @@ the sentences the report prints about them:
 * The paper's own model (damage rows with ``damage_model == "paper"``, guided), Table 9: the
   route's worst segment (largest delta_p) per strategy and
   horizon; the reduction against passive compares the two worst segments (which may differ).
+* P50 and P95 over the sample trips (:mod:`reports.uncertainty`, :func:`seed_bands`): each
+  headline figure (the headline route value, the lead car's floor and seat a_w, L_aw, eVDV and
+  the Table 7 tyres' rms dynamic load) computed by the rule above from one seed's rows, then
+  numpy's linear percentiles over the seeds; the paper's Table 9 has no per-seed values.
 * Growth of delta_p with years: for a fixed mix of load levels eq 8 with strain hardening gives
   delta_p(N) = delta_p(N_H) (N / N_H)^b, b the deformation exponent; N(y) = P sum_{k<y} (1+g)^k
   (linear within a year), anchored at the longest horizon H of the run.
@@ -37,9 +41,19 @@ from models.control import LAWS, STRATEGIES
 from models.errors import InputError
 from pipeline import datasets
 from reports import headline as hl
+from reports import uncertainty as unc
 
 LEAD_CAR = "car1"
 """The car whose floor points and wheels the paper's Tables 4, 6 and 7 describe."""
+
+TABLE7_WHEELS = (f"{LEAD_CAR}.axle1.right", f"{LEAD_CAR}.axle1.left",
+                 f"{LEAD_CAR}.axle2.right", f"{LEAD_CAR}.axle2.left")
+"""The lead car's four tyres of the paper's Table 7: right and left front, right and left rear."""
+
+SEED_FIGURES = ("route_value", "a_w_m_s2", "seat_a_w_m_s2", "l_aw_db", "evdv")
+"""The headline figures with a P50 / P95 band besides the tyres' (:func:`tyre_figure`): the
+headline model's route value [its unit], the lead car's floor and seat a_w [m/s^2], L_aw [dB]
+and eVDV [m/s^1.75]."""
 
 RUT_LEVELS_MM = (10.0, 20.0)
 """Rut intervention levels drawn and solved for [mm]."""
@@ -75,6 +89,16 @@ AGGREGATION_RULES = (
     "N(y) = P sum_(k<y) (1+g)^k, linear within a year, with P = {p:,} first-year passes and "
     "g = {g:g}; anchored at the longest horizon H = {h} years. Intervention years are solved "
     "from this; a level not reached within {max_years} years is reported as never.",
+    "P50 and P95 over the sample trips: each headline figure is also computed from sample trip "
+    "k alone (trip k of every service pattern, the datasets' seed column) by the same rule as "
+    "its headline number; P50 and P95 are numpy percentiles of those per-trip values with "
+    "numpy's default linear interpolation (the p-th percentile of K sorted values lies at "
+    "position p/100 (K - 1)). With 3 trips P95 lies 90 % of the way from the middle to the "
+    "largest value: an interpolation near the maximum, not a tail estimate; from one trip the "
+    "band is not estimable and the single value is shown. The headline route value per trip "
+    "is the rankings dataset's (seed >= 0, inside calibration, ranking horizon). The paper's "
+    "model (Table 9) has no per-trip values in the datasets (its damage rows pool the trips), "
+    "so it has no band.",
     "Recommendation: road = first in the headline model's ranking (valid route values only; none "
     "when every route value is outside calibration); comfort = least lead-car floor a_w; both = "
     "best mean of the two ranks over the strategies with a valid road rank (ties: better road "
@@ -298,6 +322,101 @@ def _car_of(name: str) -> str:
     return str(name).split(".", 1)[0]
 
 
+def lead_comfort(cf: pd.DataFrame, weights: Mapping[str, float] | None,
+                 ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The comfort rule (Tables 4 and 6) on the lead car's floor rows of the comfort dataset.
+
+    Returns
+    -------
+    per_point : DataFrame
+        strategy, point, a_w_m_s2, evdv: :func:`pattern_mean` over seeds and patterns.
+    comfort : DataFrame
+        strategy, a_w_m_s2, evdv (means over the points), seat_a_w = a_w / 1.4 [m/s^2] and
+        l_aw_db (eq 4 of the seat a_w) [dB].
+    """
+    per_point = pattern_mean(cf, ["strategy", "point"], ["a_w_m_s2", "evdv"], weights)
+    comfort = (per_point.groupby("strategy", sort=False)[["a_w_m_s2", "evdv"]].mean()
+               .reset_index())
+    comfort["seat_a_w"] = comfort["a_w_m_s2"] / FLOOR_TO_SEAT
+    comfort["l_aw_db"] = 20.0 * np.log10(comfort["seat_a_w"] / 1e-6)
+    return per_point, comfort
+
+
+def route_rms(wl: pd.DataFrame, lengths: pd.Series,
+              weights: Mapping[str, float] | None) -> pd.DataFrame:
+    """The tyre-load rule (Table 7): strategy, wheel, rms_n [N].
+
+    Each segment's rms is :func:`pattern_mean` over seeds and patterns; the route value is
+    sqrt(sum_s L_s rms_s^2 / sum_s L_s) over the segments, ``lengths`` segment_id -> L_s [m].
+    """
+    per_seg = pattern_mean(wl, ["strategy", "wheel", "segment_id"], ["rms_dynamic_load_kn"],
+                           weights)
+    per_seg["_L"] = per_seg["segment_id"].map(lengths)
+    per_seg["_ms"] = per_seg["rms_dynamic_load_kn"] ** 2 * per_seg["_L"]
+    tot = per_seg.groupby(["strategy", "wheel"], sort=False)[["_ms", "_L"]].sum()
+    return (np.sqrt(tot["_ms"] / tot["_L"]) * 1000.0).rename("rms_n").reset_index()
+
+
+def tyre_figure(wheel: str) -> str:
+    """The :func:`seed_bands` key of a tyre's rms dynamic load, ``rms_n:<wheel>``."""
+    return f"rms_n:{wheel}"
+
+
+def seed_bands(cf: pd.DataFrame, wl: pd.DataFrame, lengths: pd.Series,
+               weights: Mapping[str, float] | None, head: hl.HeadlineData,
+               strategies: Sequence[str]) -> dict[str, dict[str, dict | None]]:
+    """P50 and P95 over the seeds of every headline figure (:mod:`reports.uncertainty`).
+
+    Parameters
+    ----------
+    cf : DataFrame
+        The comfort rows of the lead car's floor points (all seeds).
+    wl : DataFrame
+        The wheel_loads rows (all seeds).
+    lengths : Series
+        segment_id -> segment length [m].
+    weights : mapping or None
+        Pattern weights (:func:`pattern_weights`).
+    head : HeadlineData
+        The headline model; its ``seed_values`` are the per-seed route values.
+    strategies : sequence of str
+        The run's strategies, in report order.
+
+    Returns
+    -------
+    dict
+        figure -> strategy -> ``{"p50", "p95", "n_seeds"}`` or None, for the figures of
+        :data:`SEED_FIGURES` and then ``tyre_figure(w)`` for w in :data:`TABLE7_WHEELS`. The
+        route value of a strategy outside calibration (not ranked) is None, never a number;
+        its per-seed values are only those inside calibration.
+    """
+    values: dict[str, dict[str, list[float] | None]] = {"route_value": {}}
+    sv = head.seed_values
+    for s in strategies:
+        r = head.ranked(s)
+        if r is None or not r.valid:
+            values["route_value"][s] = None
+        elif sv is None:
+            values["route_value"][s] = []
+        else:
+            ok = sv[(sv["strategy"] == s) & sv["valid"].astype(bool)]
+            values["route_value"][s] = ok.sort_values("seed")["route_value"].tolist()
+
+    def comfort(rows):
+        return lead_comfort(rows, weights)[1].rename(columns={"seat_a_w": "seat_a_w_m_s2"})
+
+    values.update(unc.per_seed(cf, comfort, SEED_FIGURES[1:]))
+    tyres = [tyre_figure(w) for w in TABLE7_WHEELS]
+
+    def tyre(rows):
+        w = route_rms(rows[rows["wheel"].isin(TABLE7_WHEELS)], lengths, weights)
+        wide = w.pivot(index="strategy", columns="wheel", values="rms_n")
+        return wide.reindex(columns=list(TABLE7_WHEELS)).rename(columns=tyre_figure).reset_index()
+
+    values.update(unc.per_seed(wl, tyre, tyres))
+    return unc.bands(values, strategies)
+
+
 @dataclass(frozen=True)
 class Intervention:
     """Year a segment reaches a rut level under a strategy: ``year`` None means not within
@@ -335,6 +454,7 @@ class RouteData:
     weighting: str
     headline: hl.HeadlineData | None = None
     damage_all: pd.DataFrame | None = None  # every damage row of the run
+    seed_bands: dict = field(default_factory=dict)  # figure -> strategy -> P50 / P95 band
     notes: list[str] = field(default_factory=list)
     row_counts: dict[str, int] = field(default_factory=dict)
 
@@ -405,9 +525,7 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
     if cf.empty:
         raise InputError(f"run {info.run_id!r}: the comfort dataset has no {LEAD_CAR} floor "
                          "points (names like car1.front_aisle)")
-    per_point = pattern_mean(cf, ["strategy", "point"], ["a_w_m_s2", "evdv"], weights)
-    comfort = (per_point.groupby("strategy", sort=False)[["a_w_m_s2", "evdv"]].mean()
-               .reset_index())
+    per_point, comfort = lead_comfort(cf, weights)
     crest = cf.groupby("strategy", sort=False)["crest_factor"].max()
     comfort["crest_max"] = comfort["strategy"].map(crest)
     if "switches_per_s" in cf:  # runs before the column existed have none
@@ -415,8 +533,6 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
         comfort["switches_per_s"] = comfort["strategy"].map(rate)
     else:
         comfort["switches_per_s"] = np.nan
-    comfort["seat_a_w"] = comfort["a_w_m_s2"] / FLOOR_TO_SEAT
-    comfort["l_aw_db"] = 20.0 * np.log10(comfort["seat_a_w"] / 1e-6)
     comfort["reactions"] = [tuple(comfort_reactions(a)) for a in comfort["seat_a_w"]]
     comfort = _in_order(comfort, strategies)
     comfort["a_w_reduction_pct"] = _vs_passive(comfort, "a_w_m_s2")
@@ -430,16 +546,8 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
     if unknown:
         raise InputError(f"run {info.run_id!r}: wheel_loads name segments {unknown} that the "
                          f"damage dataset does not have; segments: {list(lengths.index)}")
-    per_seg = pattern_mean(wl, ["strategy", "wheel", "segment_id"], ["rms_dynamic_load_kn"],
-                           weights)
-    per_seg["_L"] = per_seg["segment_id"].map(lengths)
-    per_seg["_ms"] = per_seg["rms_dynamic_load_kn"] ** 2 * per_seg["_L"]
-    tot = per_seg.groupby(["strategy", "wheel"], sort=False)[["_ms", "_L"]].sum()
-    wheels = (np.sqrt(tot["_ms"] / tot["_L"]) * 1000.0).rename("rms_n").reset_index()
-    wheels = _in_order(wheels, strategies, "wheel", key=_wheel_key)
-    t7_names = [f"{LEAD_CAR}.axle1.right", f"{LEAD_CAR}.axle1.left",
-                f"{LEAD_CAR}.axle2.right", f"{LEAD_CAR}.axle2.left"]
-    table7 = wheels[wheels["wheel"].isin(t7_names)].copy()
+    wheels = _in_order(route_rms(wl, lengths, weights), strategies, "wheel", key=_wheel_key)
+    table7 = wheels[wheels["wheel"].isin(TABLE7_WHEELS)].copy()
     table7["reduction_pct"] = _vs_passive(table7, "rms_n", ["wheel"])
 
     # damage
@@ -495,6 +603,7 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
                    "comfort": best(["comfort_value", "_pos"]),
                    "both": best(["mean_rank", "road_rank", "_pos"])}
     ranks = ranks.drop(columns="_pos")
+    bands = seed_bands(cf, wl, lengths, weights, head, strategies)
 
     # spectra and trajectories
     sp = frames["spectra"]
@@ -513,7 +622,7 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
                      ranks=ranks, spectra=sp.reset_index(drop=True),
                      trajectories=traj.reset_index(drop=True), annual_passes=annual,
                      annual_growth=growth, exponent=exponent, weighting=weighting,
-                     headline=head, damage_all=dmg_all, notes=notes,
+                     headline=head, damage_all=dmg_all, seed_bands=bands, notes=notes,
                      row_counts={n: len(f) for n, f in frames.items()})
 
 

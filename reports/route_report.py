@@ -11,8 +11,9 @@ writes ``OUT/reports/<route>/<run_id>.pdf``:
    structure and the mean, 95th-percentile and worst location of its headline distress for
    passive and the best strategy (Table H1); the hot spots along the chainage (figure); the
    intervention years (Table H2, "outside calibration" instead of a year for invalid results);
-   the ranking with the effect beside the seed-to-seed spread (Table H3); guided beside
-   human-driven wander (Table H4); the sensitivity line;
+   the ranking with the effect beside the seed-to-seed spread (Table H3); P50 and P95 over the
+   sample trips of every headline figure (Tables H3b and H3c, :mod:`reports.uncertainty`);
+   guided beside human-driven wander (Table H4); the sensitivity line;
 3. comfort and tyre load tables in the paper's layout: Tables 4, 6 and 7;
 4. figures: rms dynamic load per wheel; the floor acceleration spectrum (paper Fig. 17); the
    SUMO speed profile per service pattern;
@@ -65,7 +66,8 @@ from reportlab.platypus import (
 from models.errors import InputError
 from pipeline import datasets
 from pipeline.atomic import atomic_write
-from reports import figures
+from pipeline.damage import COARSE_STRIDE
+from reports import figures, uncertainty
 from reports import headline as hl
 from reports import route_data as rd
 from reports.layout import (
@@ -99,6 +101,14 @@ __all__ = ["SECTIONS", "RouteSummary", "build_report", "f_aw", "f_db", "f_evdv",
 
 SEGMENTS_PER_TABLE = 6
 """Segment columns per intervention-year table (a longer route gets several tables)."""
+
+TYRES = tuple(zip(rd.TABLE7_WHEELS, ("Right front tyre", "Left front tyre", "Right rear tyre",
+                                     "Left rear tyre")))
+"""The Table 7 tyres and their printed names."""
+
+COMFORT_BANDS = (("a_w_m_s2", "Floor a_w [m/s²]", f_aw), ("seat_a_w_m_s2", "Seat a_w [m/s²]", f_aw),
+                 ("l_aw_db", "L_aw [dB]", f_db), ("evdv", "eVDV [m/s^1.75]", f_evdv))
+"""The comfort figures of the P50 / P95 table: (seed_bands key, header, format)."""
 
 SECTIONS = ("1 Summary", "2 Headline damage model", "3 Comfort and tyre load tables",
             "4 Figures", "5 The paper's model (eqs 5-8)",
@@ -288,6 +298,13 @@ def summary_section(doc: Story, r: ReportContext) -> None:
     doc.story.append(doc.table(rows, [40 * mm, 36 * mm, 22 * mm, 20 * mm,
                                       TEXT_WIDTH - 118 * mm],
                                left_cols=(4,)))
+    n = uncertainty.n_seeds(s.seed_bands or {})
+    doc.p((f"Uncertainty: P50 and P95 over the {n} sample trips of the route value, comfort and "
+           "tyre loads in Tables H3b and H3c (section 2)." if n >= 2 else
+           "Uncertainty: 1 sample trip, so no band over trips is estimable (Tables H3b and "
+           "H3c give the single trip's values; run with more seeds for P50 and P95)." if n == 1
+           else "Uncertainty: the run's datasets hold no per-trip values (Tables H3b and H3c)."),
+          "small")
     doc.story.append(Spacer(1, 3 * mm))
     doc.p("<b>Intervention levels (headline model, 95th-percentile location)</b>")
     iv = hd.interventions
@@ -387,6 +404,7 @@ def headline_section(doc: Story, r: ReportContext) -> None:
         doc.p("The run has no hotspots rows: the hot-spot figure is not shown.", "small")
     _intervention_table(doc, hd, strategies)
     _ranking_table(doc, hd)
+    _band_tables(doc, r)
     _wander_table(doc, d)
     doc.p("<b>Sensitivity</b> (passive): " + escape(_sensitivity_text(hd)), "small")
     doc.story.append(PageBreak())
@@ -458,6 +476,105 @@ def _ranking_table(doc: Story, hd) -> None:
     else:
         text = f"<b>Recommendation (road):</b> {escape(hd.no_recommendation)}."
     doc.p(text)
+
+
+def _band_tables(doc: Story, r: ReportContext) -> None:
+    """Tables H3b and H3c: P50 and P95 over the sample trips of the headline figures."""
+    d, bands = r.data, r.summary.seed_bands or {}
+    hd = d.headline
+
+    def outside(key, st):
+        x = hd.ranked(st)
+        return key == "route_value" and (x is None or not x.valid)
+
+    figs = [("route_value", f"Route value [{hd.unit}]",
+             lambda x: f_value(x, hd.unit))] + list(COMFORT_BANDS)
+    _band_table(doc, "headline route value and comfort, lead car", "H3b", figs, d.strategies,
+                bands, outside,
+                note="Per-trip values: each figure computed from sample trip k alone (trip k of "
+                     "every service pattern) by the rule of its headline number (Tables H3, 4 "
+                     "and 6; section 6). {rule} Route value: rankings dataset, seed >= 0, inside "
+                     f"calibration, at {hd.ranking_horizon} years; '{hl.OUTSIDE}': the "
+                     "strategy's route value is outside calibration and has no band."
+                     + (" The pipeline computes the per-trip route values on one location "
+                        f"cell in {COARSE_STRIDE} (the all-trips value of Table H3 on every "
+                        "cell), so the band's level can sit slightly apart from Table "
+                        "H3's value; its width is the trip-to-trip spread."
+                        if hd.n_seeds >= 2 else "")
+                     + " The paper's model (Table 9) has no per-trip values in the datasets (its "
+                     "damage rows pool the trips), so no band is given for it.{mixed}")
+    _band_table(doc, "rms tyre dynamic load, lead car [N]", "H3c",
+                [(rd.tyre_figure(w), name, f_n) for w, name in TYRES], d.strategies, bands,
+                lambda key, st: False,
+                note="Route rms of each Table 7 tyre (sqrt of the length-weighted mean of the "
+                     "segments' mean squares) from each sample trip alone. {rule}{mixed}")
+
+
+def _band_rule(n: int) -> str:
+    """How the P50 / P95 of ``n`` trips are computed, for a table note."""
+    if n < 1:
+        return "The run's datasets hold no per-trip values of these figures."
+    if n < 2:
+        return ("From one sample trip the band is not estimable: the table gives that trip's "
+                "value (run with more seeds, e.g. --seeds 3, for P50 and P95).")
+    k = 0.95 * (n - 1) - (n - 2)  # position of P95 between the two largest values
+    return ("P50 and P95 of the per-trip values by numpy's default linear interpolation"
+            + (f"; with {n} trips P95 lies {100 * k:.0f} % of the way from the second-largest "
+               "to the largest trip: an interpolation near the maximum, not a tail estimate"
+               if n <= 21 else "") + ".")
+
+
+def _band_table(doc: Story, what: str, number: str, figures, strategies, bands: dict, outside,
+                note: str) -> None:
+    """P50 / P95 cells (a single value per figure from one trip), a row per strategy.
+
+    ``figures`` are (seed_bands key, header, format); ``outside(key, strategy)`` marks a cell
+    outside calibration (never a number); ``note`` may hold ``{rule}`` and ``{mixed}``.
+    """
+    mine = {key: bands.get(key, {}) for key, _, _ in figures}
+    n = uncertainty.n_seeds(mine)
+    counts = [(header, max((b["n_seeds"] for b in mine[key].values() if b), default=0))
+              for key, header, _ in figures]
+    mixed = ("" if len({c for _, c in counts if c}) <= 1 else
+             " Sample trips behind each figure: " + ", ".join(
+                 f"{h} {c}" for h, c in counts if c) + ".")
+    sub = 2 if n >= 2 else 1
+    head = [doc.cell("Strategy", True)]
+    second = [""]
+    extra = []
+    for k, (_, header, _) in enumerate(figures):
+        head += [doc.cell(header, True)] + [""] * (sub - 1)
+        if sub == 2:
+            second += [doc.cell("P50", True), doc.cell("P95", True)]
+            extra.append(("SPAN", (1 + 2 * k, 0), (2 + 2 * k, 0)))
+    rows = [head, second] if sub == 2 else [head]
+    if sub == 2:
+        extra.append(("SPAN", (0, 0), (0, 1)))
+    for st in strategies:
+        row = [doc.cell(rd.label(st))]
+        for key, _, fmt in figures:
+            b = mine[key].get(st)
+            if outside(key, st):  # one cell over P50 and P95: never a number
+                if sub == 2:
+                    extra.append(("SPAN", (len(row), len(rows)), (len(row) + 1, len(rows))))
+                row += [doc.cell(hl.OUTSIDE)] + [""] * (sub - 1)
+            elif b is None:
+                row += ["n/a"] * sub
+            elif sub == 1:
+                row.append(fmt(b["p50"]))
+            else:
+                row += [fmt(b["p50"]), fmt(b["p95"]) if b["n_seeds"] >= 2 else "n/a"]
+        rows.append(row)
+    cols = sub * len(figures)
+    widths = [30 * mm] + [(TEXT_WIDTH - 30 * mm) / cols] * cols
+    over = (f"P50 and P95 over the {n} sample trips" if n >= 2 else
+            "The single sample trip (P50 and P95 not estimable from one seed)" if n == 1 else
+            "No per-trip values (P50 and P95 not estimable)")
+    doc.numbered_table(f"{over}: {what}",
+                       doc.table(rows, widths, header_rows=len(rows) - len(strategies),
+                                 extra=extra),
+                       note=escape(note.format(rule=_band_rule(n), mixed=mixed)),
+                       number=number)
 
 
 def _wander_table(doc: Story, d) -> None:
@@ -693,6 +810,40 @@ def paper_section(doc: Story, r: ReportContext) -> None:
     doc.story.append(PageBreak())
 
 
+LAW_PARAMETER_HEADS = (("c_passive", "c / c0"), ("c_min", "c_min"), ("c_max", "c_max"),
+                       ("b1", "b1"), ("b2", "b2"), ("u", "u"), ("gain", "G"))
+
+
+def _law_parameter_cell(key: str, x) -> str:
+    if x is None:
+        return ""
+    if key == "u":
+        return f"{x:.2f}"
+    if key in ("b1", "b2"):
+        return f"{x:.1f}"
+    return f"{x:,.0f}"
+
+
+def _law_parameter_table(doc: Story, d, lawp: dict) -> None:
+    """The parameters each strategy's law ran with (tuned, or the vehicle's and controller's)."""
+    rows = [[doc.cell(c, True) for c in ("Strategy", "Source") + tuple(
+        h for _, h in LAW_PARAMETER_HEADS)]]
+    for s in d.strategies:
+        v = lawp.get(s)
+        if not v:
+            continue
+        rows.append([doc.cell(rd.label(s)), "tuned" if v.get("tuned") else "defaults"]
+                    + [_law_parameter_cell(k, v.get(k)) for k, _ in LAW_PARAMETER_HEADS])
+    doc.p("<b>Law parameters of this run</b>: damping c (clipped hybrid: base c0), c_min, c_max "
+          "and gain G in N s/m, crossover frequencies b1, b2 in rad/s (the lead car's; each car "
+          "uses its own unless tuned), sky-hook weight u. 'tuned': from the route's "
+          "[[control.laws]] (written by trackwear tune); blank: the law does not read it.",
+          "small")
+    w = (TEXT_WIDTH - 50 * mm) / len(LAW_PARAMETER_HEADS)
+    doc.story.append(doc.table(rows, [32 * mm, 18 * mm] + [w] * len(LAW_PARAMETER_HEADS)))
+    doc.story.append(Spacer(1, 2 * mm))
+
+
 def methods_section(doc: Story, r: ReportContext) -> None:
     """Section 6: aggregation rules, model sources, validity limits, flagged segments."""
     d = r.data
@@ -721,6 +872,9 @@ def methods_section(doc: Story, r: ReportContext) -> None:
               f"{float(ctl.get('sample_rate_hz', 1000.0)):.0f} Hz; damping between the "
               f"vehicle's c_min and c_max. Command switches per second (all dampers of the "
               f"train): " + escape(rates or "not recorded") + ".", "small")
+    lawp = d.info.parameters.get("law_parameters") or {}
+    if lawp:
+        _law_parameter_table(doc, d, lawp)
     doc.h2("Validity limits")
     for lim in VALIDITY_LIMITS:
         doc.p("• " + escape(lim), "small")
@@ -918,8 +1072,29 @@ def report_path(out_dir, route: str, run_id: str) -> Path:
         datasets.check_name("run_id", run_id) + ".pdf")
 
 
-def render_pdf(info: rd.RunInfo, data: rd.RouteData | None, horizon: int | None = None) -> bytes:
-    """The report's PDF bytes for a decoded run (``data`` None for a run that did not succeed)."""
+def _tuning(doc: Story, r: ReportContext, run_id: str, rows: pd.DataFrame) -> None:
+    """The route's latest tuning run: the Pareto chart and each law's knee (Parquet only)."""
+    from pipeline import tune
+    from reports.tuning_report import tuning_section
+
+    tuning_section(doc, rows, tune.summarise(rows), tune.agreement_of(rows),
+                   heading="Damper tuning")
+    lawp = r.data.info.parameters.get("law_parameters") or {}
+    tuned = [rd.label(s) for s, v in lawp.items() if v.get("tuned")]
+    doc.p(f"From the route's latest tuning run {escape(run_id)} (tuning dataset). This "
+          f"assessment run used tuned parameters for: "
+          + (escape(", ".join(tuned)) if tuned else "no law (paste the snippet's "
+             "[[control.laws]] into route.toml to use them)") + "; the methods list the "
+          "values of every law.", "small")
+
+
+def render_pdf(info: rd.RunInfo, data: rd.RouteData | None, horizon: int | None = None,
+               tuning: tuple[str, pd.DataFrame] | None = None) -> bytes:
+    """The report's PDF bytes for a decoded run (``data`` None for a run that did not succeed).
+
+    ``tuning``: (run id, rows) of the route's latest ``trackwear tune`` run, laid out as the
+    section "Damper tuning" (:func:`reports.tuning_report.tuning_section`) after the figures.
+    """
     register_fonts()
     ctx = ReportContext.of(info, data, horizon)
     doc = Story()
@@ -927,8 +1102,11 @@ def render_pdf(info: rd.RunInfo, data: rd.RouteData | None, horizon: int | None 
     if data is None:
         failure_page(doc, ctx)
     else:
-        for section in (summary_section, headline_section, tables_section, figures_section,
-                        paper_section, methods_section, provenance_section):
+        for section in (summary_section, headline_section, tables_section, figures_section):
+            section(doc, ctx)
+        if tuning is not None:
+            _tuning(doc, ctx, *tuning)
+        for section in (paper_section, methods_section, provenance_section):
             section(doc, ctx)
     buf = io.BytesIO()
     title = f"trackwear route report: {info.route}, run {info.run_id}"
@@ -985,7 +1163,10 @@ def build_report(out_dir, route: str, run_id: str | None = None, *,
     if data is not None and horizon is not None and int(horizon) not in data.horizons:
         raise InputError(f"horizon must be one of the run's horizons {data.horizons} [years]; "
                          f"got {horizon!r}")
-    pdf = render_pdf(info, data, None if horizon is None else int(horizon))
+    from pipeline import tune
+
+    tuning = tune.latest(out_dir, info.route) if data is not None else None
+    pdf = render_pdf(info, data, None if horizon is None else int(horizon), tuning)
     path = report_path(out_dir, info.route, info.run_id)
     with atomic_write(path) as tmp:
         tmp.write_bytes(pdf)

@@ -29,6 +29,11 @@ class RouteSummary:
     years are the headline model's and come only from results inside its calibration (None where
     a result is outside it; ``recommended["road"]`` None with ``no_recommendation`` the reason);
     ``delta_p_mm``, ``worst_segment`` and ``flagged_segments`` are the paper's model (Table 9).
+    ``seed_bands`` holds P50 and P95 over the sample trips (seeds) of the headline figures:
+    figure (``route_value``, ``a_w_m_s2``, ``seat_a_w_m_s2``, ``l_aw_db``, ``evdv``,
+    ``rms_n:<wheel>`` for the Table 7 tyres) -> strategy -> ``{"p50", "p95", "n_seeds"}``, or
+    None where there is no per-seed value (a route value outside calibration);
+    :mod:`reports.uncertainty` gives the percentile rule.
     For a run that did not succeed only the run fields are filled; the rest are empty.
     """
 
@@ -64,6 +69,7 @@ class RouteSummary:
     reactions: dict | None = None             # strategy -> tuple of Table 1 reactions
     first_reach: dict | None = None           # headline: strategy -> level -> (seg, year)
     flagged_segments: tuple[str, ...] = ()
+    seed_bands: dict | None = None            # figure -> strategy -> {p50, p95, n_seeds}
 
     @property
     def succeeded(self) -> bool:
@@ -141,6 +147,8 @@ def compute_summary(info: rd.RunInfo, data: rd.RouteData | None) -> RouteSummary
         reactions={s: tuple(cf.loc[s, "reactions"]) for s in S},
         first_reach=first,
         flagged_segments=tuple(x for x in order if x in set(flagged)),
+        seed_bands={f: {st: (dict(b) if b else None) for st, b in per.items()}
+                    for f, per in data.seed_bands.items()},
     )
 
 

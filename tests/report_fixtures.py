@@ -2,7 +2,8 @@
 
 The numbers follow the paper's scale (Tables 4, 6, 7, 9) without simulating anything: 6 segments
 S01-S06 of 700 m, 3 cars x 2 axles x 2 wheels, 3 cars x 2 floor points, 2 service patterns, the
-eight strategies, 2 sample trips and the horizons 1, 5, 10 years with 2 % annual growth.
+strategies of models.control.STRATEGIES, 2 sample trips and the horizons 1, 5, 10 years with 2 %
+annual growth (a strategy without its own factors below gets the fixture's default ones).
 
 * Wheel loads: passive lead-car rms dynamic loads of Table 7 (about 6.1 kN front, 4.2 kN rear),
   scaled per strategy by the ratios of Table 7, per segment by its road class, per pattern and
@@ -95,17 +96,31 @@ PASSIVE_WHEEL_KN = {
     (3, 2, "left"): 5.31, (3, 2, "right"): 5.26,
 }
 STATIC_WHEEL_KN = {1: 49.425, 2: 44.1, 3: 48.6}
+
+
+class _Factors(dict):
+    """Factors per strategy; a strategy not listed (a law added to models.control later) gets
+    ``default``, so the fixture follows :data:`models.control.STRATEGIES`."""
+
+    def __init__(self, default, factors):
+        super().__init__(factors)
+        self.default = default
+
+    def __missing__(self, strategy):
+        return self.default
+
+
 # strategy factor on (front axle, rear axle) loads, from Table 7 ratios (others plausible)
-LOAD_FACTOR = {
+LOAD_FACTOR = _Factors((0.83, 0.93), {
     "passive": (1.0, 1.0), "sh": (0.905, 0.972), "gh": (0.861, 0.988), "add": (0.931, 0.966),
     "sh-add": (0.8465, 0.9425), "gh-add": (0.8702, 1.0088), "mixed-sh-gh": (0.8168, 0.9331),
     "improved-sh-gh-add": (0.7616, 0.8295),
-}
+})
 # strategy factor on floor a_w, from Table 4 ratios (others plausible)
-COMFORT_FACTOR = {
+COMFORT_FACTOR = _Factors(0.86, {
     "passive": 1.0, "sh": 0.873, "gh": 1.018, "add": 0.902, "sh-add": 0.8477,
     "gh-add": 0.9391, "mixed-sh-gh": 0.8782, "improved-sh-gh-add": 0.8376,
-}
+})
 PASSIVE_FLOOR_AW = {(1, "front"): 0.197, (1, "rear"): 0.172, (2, "front"): 0.151,
                     (2, "rear"): 0.158, (3, "front"): 0.181, (3, "rear"): 0.193}
 PATTERN_FACTOR = {"weekday.am_peak": 0.93, "weekend.midday": 1.06}

@@ -84,7 +84,7 @@ def test_typed_parts_and_defaults():
     assert cfg.timetable.route_id == "ART1" and cfg.timetable.horizons_years == (1, 5, 10)
     assert [b.name for b in cfg.timetable.time_bands][:2] == ["early", "am_peak"]
     assert cfg.timetable.time_bands[0].start_s == 6 * 3600
-    assert cfg.sumo.train.mass_kg == pytest.approx(75_622.0) and cfg.sumo.sample_trips == 1
+    assert cfg.sumo.train.mass_kg == pytest.approx(75_622.0) and cfg.sumo.sample_trips == 3
     assert cfg.sumo.vehicles_per_hour("weekday", "am_peak") == 1400
     assert cfg.road.seed == 20270101 and cfg.road.profile_csv is None
     assert cfg.vehicle.preset == "paper" and cfg.vehicle.overrides == ()

@@ -14,7 +14,7 @@ CMIN, CMAX = CAR.c_min, CAR.c_max
 
 def test_strategy_names():
     assert STRATEGIES == ("passive", "sh", "gh", "add", "sh-add", "gh-add", "mixed-sh-gh",
-                          "improved-sh-gh-add")
+                          "improved-sh-gh-add", "clipped-hybrid")
     with pytest.raises(ValueError, match="strategy must be one of .*'skyhook'"):
         control.strategy_code("skyhook")
 
@@ -146,3 +146,60 @@ def test_controller_options_validation():
         control.ControllerOptions(mixed_weight=1.5)
     with pytest.raises(ValueError, match="exceeds the integration rate"):
         control.ControllerOptions(sample_rate_hz=2000).hold_steps(1e-3)
+
+
+# --- clipped hybrid (not the paper's) and per-law parameters --------------------------------
+
+def test_clipped_hybrid_is_passive_at_zero_gain_and_clips_the_hybrid_force():
+    lp = control.LawParams(gain=0.0)
+    args = lp.resolve(CAR.c_passive, CMIN, CMAX, B1, B2, 0.3, CMAX)
+    for z2d, z1d in ((0.2, -0.1), (-0.3, 0.05), (0.0, 0.4), (0.1, 0.1)):
+        c = control.damping_law(control.strategy_code("clipped-hybrid"), z2d, z1d, 0.0, 0.0,
+                                *args)
+        assert c == CAR.c_passive
+    # c v_d = c0 v_d + G (u z2' - (1 - u) z1'), then clipped
+    G, u, c0 = 5000.0, 0.6, 8000.0
+    z2d, z1d = 0.3, -0.1
+    v = z2d - z1d
+    want = c0 + G * (u * z2d - (1 - u) * z1d) / v
+    assert CMIN < want < CMAX
+    assert control.clipped_hybrid(z2d, z1d, v, c0, CMIN, CMAX, u, G) == pytest.approx(want)
+    assert control.clipped_hybrid(z2d, z1d, v, c0, CMIN, CMAX, u, 1e7) == CMAX
+    assert control.clipped_hybrid(z2d, 0.5, z2d - 0.5, c0, CMIN, CMAX, 1.0, 1e7) == CMIN
+    assert control.clipped_hybrid(0.1, 0.1, 0.0, c0, CMIN, CMAX, u, G) == c0
+
+
+def test_law_params_resolve_and_reject_bad_values():
+    lp = control.LawParams(c_min=4000.0, b2=5.0)
+    assert lp.given() == {"c_min": 4000.0, "b2": 5.0}
+    assert lp.resolve(1.0, 2.0, 9000.0, 3.0, 4.0, 0.3, 7.0) == (1.0, 4000.0, 9000.0, 3.0, 5.0,
+                                                               0.3, 7.0)
+    with pytest.raises(ValueError, match="c_min .* above c_max"):
+        control.LawParams(c_min=4000.0).resolve(1.0, 2.0, 3000.0, 3.0, 4.0, 0.3, 7.0)
+    for bad, msg in ((dict(u=1.5), "u must be in"), (dict(b1=0.0), "b1 must be > 0"),
+                     (dict(c_max=-1.0), "c_max must be a finite"),
+                     (dict(c_min=5.0, c_max=4.0), "c_min .* exceeds"),
+                     (dict(gain=float("nan")), "gain must be a finite")):
+        with pytest.raises(ValueError, match=msg):
+            control.LawParams(**bad)
+    # every law's parameters are LawParams fields
+    for row in control.LAWS:
+        assert set(row.parameters) <= set(control.LAW_PARAMETERS), row.name
+        assert row.parameters, row.name
+
+
+def test_law_params_change_the_quarter_car_run_and_none_changes_nothing():
+    from models import quarter_car as qc
+
+    rng = np.random.default_rng(3)
+    road = np.cumsum(rng.normal(0.0, 2e-4, 4000))
+    base = qc.simulate(CAR, "sh-add", road, 1e-3)
+    same = qc.simulate(CAR, "sh-add", road, 1e-3, law_params=control.LawParams())
+    np.testing.assert_array_equal(base.tyre_force_dynamic, same.tyre_force_dynamic)
+    explicit = qc.simulate(CAR, "sh-add", road, 1e-3,
+                           law_params=control.LawParams(c_min=CMIN, c_max=CMAX, b2=B2))
+    np.testing.assert_array_equal(base.tyre_force_dynamic, explicit.tyre_force_dynamic)
+    other = qc.simulate(CAR, "sh-add", road, 1e-3,
+                        law_params=control.LawParams(c_max=0.5 * CMAX, b2=0.3 * B2))
+    assert not np.array_equal(base.tyre_force_dynamic, other.tyre_force_dynamic)
+    assert other.damping.max() <= 0.5 * CMAX

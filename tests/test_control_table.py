@@ -26,7 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 PRODUCT_DIRS = ("models", "pipeline", "flows", "reports", "scripts", "bench")
 
 # The strategy names as the tests know them (tests may list them; the product may not).
-NAMES = ("passive", "sh", "gh", "add", "sh-add", "gh-add", "mixed-sh-gh", "improved-sh-gh-add")
+NAMES = ("passive", "sh", "gh", "add", "sh-add", "gh-add", "mixed-sh-gh", "improved-sh-gh-add",
+         "clipped-hybrid")
 # "passive" alone is allowed outside control.py: it is the reference every reduction is measured
 # against (control.REFERENCE), and reading "passive" in a comparison does not list strategies.
 SINGLE_OK = {"passive", "Passive"}

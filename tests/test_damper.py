@@ -68,7 +68,8 @@ def test_route_control_defaults_and_round_trip(tmp_path):
     got = load_route(route).control
     assert got == ControlConfig(0.02, 0.0, 1000.0)
     assert assess.prepare(route).parameters["control"] == {
-        "damper_time_constant_s": 0.02, "min_dwell_s": 0.0, "sample_rate_hz": 1000.0}
+        "damper_time_constant_s": 0.02, "min_dwell_s": 0.0, "sample_rate_hz": 1000.0,
+        "laws": []}
 
 
 def _trajectory(seconds: float = 30.0) -> pd.DataFrame:

@@ -37,7 +37,7 @@ def edit(path: Path, old: str, new: str, count: int = 1) -> None:
 
 def test_demo_passes_every_check():
     plan = prepare(DEMO)
-    assert len(plan.traffic_jobs) == 10
+    assert plan.seeds == 3 and len(plan.traffic_jobs) == 10 * plan.seeds  # 10 patterns
 
 
 def test_served_stop_without_bus_stop(tmp_path):
