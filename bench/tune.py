@@ -36,6 +36,9 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - t0
         summary = next(Path(out, "tuning").rglob("summary.json"))
         s = json.loads(summary.read_text())
+        import pandas as pd
+
+        rows = pd.read_parquet(next(Path(out, "datasets", "tuning").rglob("*.parquet")))
     t, ag, v = s["timings"], s["agreement"], s["summary"]
     print(f"\ntrackwear tune {args.route} --budget-min {args.budget_min:g} on "
           f"{os.cpu_count()} cores: {wall:.0f} s wall ({wall / 60:.1f} min)")
@@ -53,6 +56,19 @@ def main(argv=None) -> int:
               f"alike {100 * a['pairs_alike']:.0f} % of {a['pairs']}")
     print(f"  better than passive on both: surrogate {v.get('beats_passive_surrogate')}, "
           f"train (verified points) {v.get('beats_passive_train')}")
+    ref = rows[(rows["law"] == "passive") & (rows["source"] == "default")].iloc[0]
+    print("  train model, each law's knee against passive at its default (negative: better):")
+    for law, g in rows.groupby("law", sort=False):
+        k = g[g["role"].fillna("").str.split(";").apply(lambda r: "knee" in r)
+              & g["verified"]]
+        d = g[g["source"] == "default"]
+        for label, r in (("default", d), ("knee", k)):
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            print(f"    {law:20s} {label:8s} road {100 * (r.road_train_n / ref.road_train_n - 1):+6.1f} %"
+                  f"  comfort {100 * (r.comfort_train / ref.comfort_train - 1):+6.1f} %"
+                  f"  switches {r.switches_train_per_s:6.0f}/s")
     return 0
 
 

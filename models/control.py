@@ -219,6 +219,16 @@ class LawParams:
 # --- the laws, compiled; each returns a damping coefficient [N s/m] -------------------------
 
 @numba.njit(cache=True, inline="always")
+def clip(c, c_min, c_max):
+    """``c`` limited to the damper's range [c_min, c_max] (what a semi-active damper can do)."""
+    if c < c_min:
+        return c_min
+    if c > c_max:
+        return c_max
+    return c
+
+
+@numba.njit(cache=True, inline="always")
 def sky_hook(z2d, v_d, c_min, c_max):
     """Switched sky-hook, eq 32: c_max if z2' v_d > 0, else c_min."""
     return c_max if z2d * v_d > 0.0 else c_min
@@ -279,12 +289,7 @@ def mixed_sh_gh(z2d, z1d, v_d, c_min, c_max, u, gain):
         return c_min
     s_sky = z2d if z2d * v_d >= 0.0 else 0.0
     s_gnd = -z1d if -z1d * v_d >= 0.0 else 0.0
-    c = gain * (u * s_sky + (1.0 - u) * s_gnd) / v_d
-    if c < c_min:
-        return c_min
-    if c > c_max:
-        return c_max
-    return c
+    return clip(gain * (u * s_sky + (1.0 - u) * s_gnd) / v_d, c_min, c_max)
 
 
 # --- one law per row: every law takes the same arguments ------------------------------------
@@ -368,14 +373,8 @@ def clipped_hybrid(z2d, z1d, v_d, c_base, c_min, c_max, u, gain):
     At ``v_d = 0`` the damper cannot produce force; ``clip(c_base)`` is commanded.
     """
     if v_d == 0.0:
-        c = c_base
-    else:
-        c = c_base + gain * (u * z2d - (1.0 - u) * z1d) / v_d
-    if c < c_min:
-        return c_min
-    if c > c_max:
-        return c_max
-    return c
+        return clip(c_base, c_min, c_max)
+    return clip(c_base + gain * (u * z2d - (1.0 - u) * z1d) / v_d, c_min, c_max)
 
 
 @numba.njit(cache=True, inline="always")

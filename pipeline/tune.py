@@ -47,7 +47,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from models.control import LAW_PARAMETERS, STRATEGIES, ControllerOptions, LawParams, law
+from models.control import (
+    LAW_PARAMETERS,
+    REFERENCE,
+    STRATEGIES,
+    ControllerOptions,
+    LawParams,
+    law,
+)
 from models.errors import InputError
 
 __all__ = ["Surrogate", "TuneCase", "TuneResult", "bounds", "decode", "knee",
@@ -717,11 +724,16 @@ def snippet(frame: pd.DataFrame, route: str) -> str:
         lines.append(f"# {s}: surrogate road {row['road_surrogate_n']:.1f} N, comfort "
                      f"{row['comfort_surrogate']:.4f}; train road "
                      f"{row['road_train_n']:.1f} N, comfort {row['comfort_train']:.4f}")
-        lines.append("[[control.laws]]")
-        lines.append(f'strategy = "{s}"')
+        # the reference stays the vehicle's own passive damper unless the user says otherwise
+        mark = "# " if s == REFERENCE else ""
+        if mark:
+            lines.append("# (passive is the reference every reduction is measured against: "
+                         "its knee is left commented out)")
+        lines.append(f"{mark}[[control.laws]]")
+        lines.append(f'{mark}strategy = "{s}"')
         for p in law(s).parameters:
             v = float(row[p])
-            lines.append(f"{p} = {v:.4f}" if p == "u" else f"{p} = {v:.6g}")
+            lines.append(mark + (f"{p} = {v:.4f}" if p == "u" else f"{p} = {v:.6g}"))
     return "\n".join(lines) + "\n"
 
 

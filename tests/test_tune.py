@@ -286,6 +286,11 @@ def test_tuning_rows_roles_and_verdict():
     assert res.summary["beats_passive_train"] == ["sh"]
     assert res.agreement["road"]["spearman"] == pytest.approx(1.0)
     assert "[[control.laws]]" in res.snippet and 'strategy = "sh"' in res.snippet
+    import tomllib
+
+    laws = [t["strategy"] for t in tomllib.loads(res.snippet)["control"]["laws"]]
+    assert laws == ["sh", "clipped-hybrid"]  # passive, the reference, only as a comment
+    assert '# strategy = "passive"' in res.snippet
     assert tune.has_role(f["role"], "front_best_road").sum() == 1
     assert f.loc[tune.has_role(f["role"], "front_best_road"), "law"].item() == "clipped-hybrid"
 
