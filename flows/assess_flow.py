@@ -79,7 +79,8 @@ def retry_unless_bad_input(task, task_run, state) -> bool:
       retry_condition_fn=retry_unless_bad_input)
 def simulate_traffic(sumo: SumoConfig, input_hashes: dict, job: dict,
                      cache_dir: str | None = None):
-    """One SUMO sample trip of a pattern (``input_hashes`` keys the cache)."""
+    """One SUMO sample trip of a pattern (``input_hashes``, the traffic stage's
+    :func:`pipeline.assess.stage_hashes`, keys the cache)."""
     return assess.run_traffic(sumo, job, cache_dir=cache_dir)
 
 
@@ -88,8 +89,8 @@ def simulate_traffic(sumo: SumoConfig, input_hashes: dict, job: dict,
       persist_result=True)
 def simulate_vehicle(config: RouteConfig, input_hashes: dict, pattern: str, strategy: str,
                      trip: int, trajectory):
-    """The train with one damper strategy over one sample trip (``input_hashes`` keys the
-    cache)."""
+    """The train with one damper strategy over one sample trip (``input_hashes``, the vehicle
+    stage's :func:`pipeline.assess.stage_hashes`, keys the cache)."""
     return assess.run_vehicle(config, pattern, strategy, trip, trajectory)
 
 
@@ -197,15 +198,17 @@ def assess_route(route_dir: str, out_dir: str = "out",
         opts = {} if use_cache else {"refresh_cache": True}
         traffic = simulate_traffic.with_options(**opts)
         vehicle = simulate_vehicle.with_options(**opts)
-        hashes = plan.input_hashes
+        # each stage is keyed on what it reads (pipeline.assess.stage_hashes): a change of the
+        # pavement structures or damage models recomputes no simulation
+        t_hashes, v_hashes = plan.stage_hashes["traffic"], plan.stage_hashes["vehicle"]
 
         def gather(traj_futures, case_futures):
             _progress(traj_futures + case_futures, f"{plan.route}: simulations")
             return [f.result() for f in traj_futures], [f.result() for f in case_futures]
 
         trajectories, cases = assess.simulate_all(
-            plan, lambda job: traffic.submit(plan.config.sumo, hashes, job),
-            lambda p, s, k, tf: vehicle.submit(plan.config, hashes, p, s, k, tf), gather)
+            plan, lambda job: traffic.submit(plan.config.sumo, t_hashes, job),
+            lambda p, s, k, tf: vehicle.submit(plan.config, v_hashes, p, s, k, tf), gather)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
         dmg = assess.damage_all(plan, cases, compute_damage.submit,
                                 lambda futures: [f.result() for f in futures])

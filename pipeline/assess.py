@@ -23,10 +23,12 @@ Conventions (each is documented where it is computed):
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -308,6 +310,60 @@ def package_version() -> str:
     return provenance.package_version()
 
 
+def _canonical(obj, base: Path):
+    """A JSON-ready copy of a config part: dataclasses as dicts, paths relative to ``base``."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _canonical(getattr(obj, f.name), base) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Path):
+        try:
+            return obj.relative_to(base).as_posix()
+        except ValueError:
+            return str(obj)
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v, base) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_canonical(v, base) for v in obj]
+    if isinstance(obj, float | int | str | bool) or obj is None:
+        return obj
+    return str(obj)
+
+
+def _sha(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
+
+
+def stage_hashes(cfg: RouteConfig) -> dict[str, dict[str, str]]:
+    """Fingerprints of what each simulation stage reads, for its cache key.
+
+    ``traffic``: the ``[sumo]`` section as loaded and the contents of its network and demand
+    files (a trip's pattern, demand, dwells and seed are in its job). ``vehicle``: the trip's
+    (traffic), plus ``[vehicle]``, ``[road]`` (and a measured profile's contents),
+    ``[control]``, the segments' bounds and road classes (they scale the road's roughness and
+    bound the wheel-load rows) and the damage stage's wheel-path resolution (the vehicle run
+    averages its loads over it). Pavement structures, damage models, timetable horizons and
+    anything else only the damage stage or the report reads are not in either, so a change
+    there recomputes no simulation.
+    """
+    base = cfg.route_dir
+    files = {}
+    for p in cfg.sumo.files():
+        files[_canonical(p, base)] = hashlib.sha256(p.read_bytes()).hexdigest()
+    traffic = {**files, "[sumo]": _sha(_canonical(cfg.sumo, base))}
+    vehicle = dict(traffic)
+    if cfg.road.profile_csv is not None:
+        p = cfg.road.profile_csv
+        vehicle[_canonical(p, base)] = hashlib.sha256(p.read_bytes()).hexdigest()
+    vehicle.update({
+        "[vehicle]": _sha(_canonical(cfg.vehicle, base)),
+        "[road]": _sha(_canonical(cfg.road, base)),
+        "[control]": _sha(_canonical(cfg.control, base)),
+        "[[segments]]": _sha([[s.id, s.chainage_start_m, s.chainage_end_m, s.road_class]
+                              for s in cfg.segments]),
+        "damage.resolution_m": repr(float(cfg.damage.resolution_m)),
+    })
+    return {"traffic": traffic, "vehicle": vehicle}
+
+
 def provenance_key(task_name: str, input_hashes: dict, *parts) -> str:
     """Cache key of a simulation task: the inputs, the code's hash, the version, the arguments
     (:func:`pipeline.provenance.cache_key`)."""
@@ -318,8 +374,6 @@ def provenance_key(task_name: str, input_hashes: dict, *parts) -> str:
 
 def trip_seed(route: str, pattern: str, trip: int) -> int:
     """Deterministic seed of sample trip ``trip`` of a pattern (stable across runs and hosts)."""
-    import hashlib
-
     h = hashlib.sha256(f"{route}|{pattern}|{trip}".encode()).digest()
     return int.from_bytes(h[:4], "little") % (2**31 - 1)
 
@@ -337,6 +391,9 @@ class Plan:
     traffic_jobs: tuple[dict, ...]  # pattern, day_type, band, vehicles_per_hour, dwell_s, trip, seed
     input_hashes: dict
     parameters: dict
+    stage_hashes: dict = dataclasses.field(default_factory=dict)
+    """``{"traffic": {...}, "vehicle": {...}}``: what each simulation stage reads
+    (:func:`stage_hashes`), the inputs of its cache key."""
 
     @property
     def route(self) -> str:
@@ -441,7 +498,8 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
     return Plan(config=cfg, strategies=strategies, years=years, seeds=seeds, patterns=patterns,
                 pattern_passes=pattern_passes, traffic_jobs=tuple(jobs),
                 input_hashes=cfg.input_hashes(),
-                parameters=json.loads(json.dumps(parameters, default=str)))
+                parameters=json.loads(json.dumps(parameters, default=str)),
+                stage_hashes=stage_hashes(cfg))
 
 
 def law_parameters(cfg: RouteConfig, strategies: Sequence[str]) -> dict[str, dict]:

@@ -374,8 +374,9 @@ def search(strategies: Sequence[str], evaluate: Callable, boxes: dict, n_per_law
     ``evaluate(jobs)`` takes a list of (strategy, values dict) and returns their objectives in
     order (so that a caller can evaluate in parallel). ``n_per_law``: evaluations per law.
     The hypercube is evaluated in ``batches`` batches (every law in each), then three rounds of
-    refinement; no batch or round starts after ``deadline`` (a ``clock()`` value), except the
-    first batch, so that every law has points.
+    refinement, and further rounds (smaller steps, at most :data:`MAX_ROUNDS`) while one more
+    round, as long as the last, ends before ``deadline`` (a ``clock()`` value). No batch or
+    round starts after the deadline, except the first batch, so that every law has points.
     """
     rng = np.random.default_rng(seed)
     points: list[dict] = []
@@ -391,13 +392,19 @@ def search(strategies: Sequence[str], evaluate: Callable, boxes: dict, n_per_law
         _evaluate_into(points, [j for jobs in per_law
                                 for j in jobs[b * len(jobs) // batches:
                                               (b + 1) * len(jobs) // batches]], evaluate)
-    # local refinement around each law's non-dominated points, step shrinking by half
+    # local refinement around each law's non-dominated points, step shrinking by half: three
+    # rounds, and more (up to MAX_ROUNDS) while a round still fits before the deadline
     rounds = 3
-    for r in range(rounds):
-        if deadline is not None and clock() > deadline:
+    last = 0.0
+    r = 0
+    while r < MAX_ROUNDS:
+        now = clock()
+        if deadline is not None and now > deadline:
+            break
+        if r >= rounds and (deadline is None or now + last > deadline):
             break
         jobs = []
-        sigma = 0.12 / 2 ** r
+        sigma = 0.12 / 2 ** min(r, rounds - 1 + (r - rounds + 1) // 2)
         for s in strategies:
             n_ref = int(round(n_per_law[s] * refine_share / rounds))
             mine = [p for p in points if p["law"] == s]
@@ -411,7 +418,13 @@ def search(strategies: Sequence[str], evaluate: Callable, boxes: dict, n_per_law
                                                                        len(law(s).parameters))
                 jobs.append((s, decode(s, x, boxes[s]), f"refine{r + 1}"))
         _evaluate_into(points, jobs, evaluate)
+        last = clock() - now
+        r += 1
     return points
+
+
+MAX_ROUNDS = 12
+"""Most refinement rounds of :func:`search` (three always; more while the budget allows)."""
 
 
 def _evaluate_into(points: list, jobs: list, evaluate: Callable) -> None:
@@ -575,8 +588,9 @@ def _cases(plan, out_dir: Path, workers: int, say,
     per_year = dict(zip(plan.patterns["pattern"], plan.patterns["trips_per_year"]))
     jobs = [j for j in plan.traffic_jobs if j["trip"] == 0]
     jobs = sorted(jobs, key=lambda j: -float(per_year.get(j["pattern"], 0.0)))[:max_patterns]
-    keys = [assess.provenance_key("tune-traffic", plan.input_hashes, j["pattern"], j["seed"],
-                                  j["vehicles_per_hour"], sorted(j["dwell_s"].items()))
+    keys = [assess.provenance_key("tune-traffic", plan.stage_hashes["traffic"], j["pattern"],
+                                  j["seed"], j["vehicles_per_hour"],
+                                  sorted(j["dwell_s"].items()))
             for j in jobs]
     frames: dict[int, pd.DataFrame] = {}
     missing = []

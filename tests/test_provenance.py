@@ -73,3 +73,49 @@ def test_runs_row_records_code_provenance():
     assert row["git_commit"].iloc[0] == (commit or "")
     if (REPO / ".git").exists():
         assert commit and len(commit.split("+")[0]) == 40
+
+
+# --- each stage is keyed on what it reads (issue 15, part 2) ---------------------------------
+
+def _edited(tmp_path, name, old, new):
+    from tests.conftest import DEMO
+
+    dst = tmp_path / name
+    shutil.copytree(DEMO, dst, ignore=shutil.ignore_patterns("out", "__pycache__"))
+    toml = dst / "route.toml"
+    text = toml.read_text()
+    assert old in text, old
+    toml.write_text(text.replace(old, new, 1))
+    return dst
+
+
+def _stage_keys(route):
+    from flows.assess_flow import traffic_key, vehicle_key
+    from pipeline import assess
+    from pipeline.config import load_route
+
+    h = assess.stage_hashes(load_route(route))
+    job = {"pattern": "weekday.am_peak", "seed": 1, "trip": 0}
+    return (traffic_key(None, {"input_hashes": h["traffic"], "job": job}),
+            vehicle_key(None, {"input_hashes": h["vehicle"], "pattern": "weekday.am_peak",
+                               "strategy": "passive", "trip": 0}))
+
+
+def test_a_pavement_change_recomputes_no_simulation_but_a_road_or_vehicle_change_does(tmp_path):
+    from tests.conftest import DEMO
+
+    base = _stage_keys(DEMO)
+    same = {  # read only by the damage stage or the report
+        "structure": ('pavement = "arterial_ac_weak_subgrade"', 'pavement = "arterial_ac"'),
+        "models": ('models = ["mepdg", "paper-layered", "paper"]', 'models = ["mepdg"]'),
+        "horizons": ("horizons_years = [1, 5, 10]", "horizons_years = [1, 10]"),
+    }
+    for name, (old, new) in same.items():
+        assert _stage_keys(_edited(tmp_path, name, old, new)) == base, name
+    road = _stage_keys(_edited(tmp_path, "road", "seed = 20270101", "seed = 20270102"))
+    assert road[0] == base[0] and road[1] != base[1]  # SUMO's trip stays, the train reruns
+    ctl = _stage_keys(_edited(tmp_path, "control", "[road]",
+                              "[control]\ndamper_time_constant_s = 0.02\n\n[road]"))
+    assert ctl[0] == base[0] and ctl[1] != base[1]
+    sumo = _stage_keys(_edited(tmp_path, "sumo", "vehicles_per_hour = ", "vehicles_per_hour = 1"))
+    assert sumo[0] != base[0] and sumo[1] != base[1]  # the trajectory changes, so the train

@@ -355,3 +355,10 @@ def test_search_counts_batches_and_stops_at_the_deadline():
                       deadline=0.5, clock=lambda: next(ticks))
     assert len(calls) == 1 and len(few) == 12 // 4 + 18 // 4
     assert {q["law"] for q in few} == set(laws)
+    # time to spare: refinement goes on past three rounds, up to MAX_ROUNDS
+    calls.clear()
+    more = tune.search(laws, evaluate, boxes, {"passive": 20, "sh": 30}, seed=3,
+                       deadline=10.0, clock=lambda: 0.0)
+    per_round = round(20 * 0.4 / 3) + round(30 * 0.4 / 3)
+    assert len(more) == 30 + tune.MAX_ROUNDS * per_round
+    assert {q["source"] for q in more} >= {f"refine{tune.MAX_ROUNDS}"}
