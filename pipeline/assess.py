@@ -502,6 +502,18 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
                 stage_hashes=stage_hashes(cfg))
 
 
+def law_defaults(params, controller) -> dict[str, float]:
+    """Every law parameter's untuned value (:data:`models.control.LAW_PARAMETERS` -> value):
+    the train's dampings, the lead car's b1 and b2, the controller's u and gain."""
+    from models.control import LAW_PARAMETERS
+    from models.vehicle import switching_thresholds
+
+    b1, b2 = switching_thresholds(params.quarter_car(0))
+    gain = params.c_max if controller.mixed_gain is None else controller.mixed_gain
+    return dict(zip(LAW_PARAMETERS, (params.c_passive, params.c_min, params.c_max, b1, b2,
+                                     controller.mixed_weight, gain)))
+
+
 def law_parameters(cfg: RouteConfig, strategies: Sequence[str]) -> dict[str, dict]:
     """Per strategy, the values of the parameters its law reads in this route's runs.
 
@@ -509,18 +521,12 @@ def law_parameters(cfg: RouteConfig, strategies: Sequence[str]) -> dict[str, dic
     (each car uses its own unless tuned), u and gain the controller's unless tuned.
     """
     from models.control import law
-    from models.vehicle import switching_thresholds
 
-    params = cfg.vehicle.train_params()
-    b1, b2 = switching_thresholds(params.quarter_car(0))
-    ctrl = cfg.control.options()
-    gain = params.c_max if ctrl.mixed_gain is None else ctrl.mixed_gain
+    defaults = law_defaults(cfg.vehicle.train_params(), cfg.control.options())
     out = {}
     for s in strategies:
         lp = cfg.control.law_params(s)
-        values = dict(zip(("c_passive", "c_min", "c_max", "b1", "b2", "u", "gain"),
-                          (params.c_passive, params.c_min, params.c_max, b1, b2,
-                           ctrl.mixed_weight, gain)))
+        values = dict(defaults)
         if lp is not None:
             values.update(lp.given())
         out[s] = {"tuned": lp is not None, **{k: float(values[k]) for k in law(s).parameters}}

@@ -227,6 +227,7 @@ class Surrogate:
         from models import quarter_car as qc
         from models.control import strategy_code
         from models.vehicle import switching_thresholds
+        from pipeline.assess import fft_length
 
         car, ctrl = self.car, self.controller
         b1, b2 = switching_thresholds(car)
@@ -242,8 +243,6 @@ class Surrogate:
                                   gain, hold, ctrl.damper_time_constant_s, out, dwell)
             road_vals.append(_distance_rms(out[6], speed))
             acc = out[4, ::COMFORT_EVERY]
-            from pipeline.assess import fft_length
-
             value, crest = _comfort(acc[:fft_length(acc.size)], 1.0 / (DT_S * COMFORT_EVERY),
                                     metric)
             comfort_vals.append(value)
@@ -436,10 +435,11 @@ def _evaluate_into(points: list, jobs: list, evaluate: Callable) -> None:
                        "comfort_surrogate": comfort_v, "switches_per_s": sw})
 
 
-def _default_params(params, strategy: str, b1: float, b2: float, ctrl) -> LawParams:
-    gain = params.c_max if ctrl.mixed_gain is None else ctrl.mixed_gain
-    values = dict(zip(LAW_PARAMETERS, (params.c_passive, params.c_min, params.c_max, b1, b2,
-                                       ctrl.mixed_weight, gain)))
+def _default_params(params, strategy: str, ctrl) -> LawParams:
+    """The law's untuned parameters (:func:`pipeline.assess.law_defaults`)."""
+    from pipeline.assess import law_defaults
+
+    values = law_defaults(params, ctrl)
     return LawParams(**{p: values[p] for p in law(strategy).parameters})
 
 
@@ -494,7 +494,7 @@ def tune(route_dir, out_dir="out", *, budget_min: float = 10.0,
     b1, b2 = switching_thresholds(params.quarter_car(0))
     boxes = {s: bounds(s, params.c_min, params.c_max, b1, b2) for s in strategies}
     ctrl = cfg.control.options()
-    defaults = {s: _default_params(params, s, b1, b2, ctrl) for s in strategies}
+    defaults = {s: _default_params(params, s, ctrl) for s in strategies}
 
     say(f"surrogate: the lead car's front quarter car over {len(cases)} pattern trip(s) "
         f"({', '.join(c.pattern for c in cases)})")

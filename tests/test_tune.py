@@ -220,7 +220,7 @@ def test_surrogate_ranks_the_default_laws_as_the_train_model_on_the_demo(tmp_pat
     ctrl = cfg.control.options()
     s_road, s_comf, t_road, t_comf = [], [], [], []
     for s in control.STRATEGIES:
-        lp = tune._default_params(p, s, b1, b2, ctrl)
+        lp = tune._default_params(p, s, ctrl)
         r, c, _ = sur.evaluate(s, lp)
         tr, tc, _ = tune.train_objectives(cfg, cases, s, lp, sur.comfort_metric)
         s_road.append(r)
