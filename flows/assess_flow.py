@@ -4,7 +4,8 @@ extract (plan the route) -> transform (SUMO trips, vehicle simulations fanned ou
 (pattern, strategy, seed)) -> load (atomic Parquet datasets, artifacts, report).
 
 Task runners: a process pool by default (libsumo is not thread-safe; each SUMO trip also runs
-in its own child process), or Dask (``runner="dask"``) on an existing dask.distributed scheduler
+in its own child process) that starts a fresh pool when a worker process is killed
+(:mod:`flows.runners`), or Dask (``runner="dask"``) on an existing dask.distributed scheduler
 (``dask_address``) or a local cluster.
 
 Caching: the simulation tasks' cache keys are the sha256 of the route's input files, the
@@ -25,8 +26,8 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 from prefect.schedules import Cron
-from prefect.task_runners import ProcessPoolTaskRunner
 
+from flows.runners import RespawningProcessPoolTaskRunner
 from models.errors import InputError
 from pipeline import assess
 from pipeline.config import RouteConfig, SumoConfig, load_route
@@ -53,6 +54,26 @@ CACHE_DAYS = 30
 
 STARTUP_TIMEOUT_S = 180
 """Longest wait for the temporary Prefect server to start [s]."""
+
+KILL_WORKER_ONCE = "TRACKWEAR_TEST_KILL_WORKER_ONCE"
+"""Fault injection for tests: ``"<task name>:<marker file>"`` makes the first worker process
+that runs that task (and creates the marker file) SIGKILL itself half a second into it, as the
+out-of-memory killer would."""
+
+
+def _fault_injection(task_name: str) -> None:
+    import signal
+    import threading
+
+    spec = os.environ.get(KILL_WORKER_ONCE, "")
+    name, _, marker = spec.partition(":")
+    if name != task_name or not marker:
+        return
+    try:
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:  # another worker was killed already
+        return
+    threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGKILL)).start()
 
 
 @task(name="plan-route", cache_policy=NO_CACHE)
@@ -91,6 +112,7 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, pattern: str, stra
                      trip: int, trajectory):
     """The train with one damper strategy over one sample trip (``input_hashes``, the vehicle
     stage's :func:`pipeline.assess.stage_hashes`, keys the cache)."""
+    _fault_injection("simulate-vehicle")
     return assess.run_vehicle(config, pattern, strategy, trip, trajectory)
 
 
@@ -164,9 +186,14 @@ def _artifacts(plan: assess.Plan, frames: dict, run_id: str) -> None:
 
 def make_task_runner(runner: str = "process", dask_address: str | None = None,
                      workers: int | None = None):
-    """The task runner for ``runner`` ("process" or "dask")."""
+    """The task runner for ``runner`` ("process" or "dask").
+
+    The process pool starts afresh when the kernel kills one of its workers, and resubmits the
+    tasks lost with it (:class:`flows.runners.RespawningProcessPoolTaskRunner`); Dask
+    reschedules a lost worker's tasks itself.
+    """
     if runner == "process":
-        return ProcessPoolTaskRunner(max_workers=workers or min(2, os.cpu_count() or 1))
+        return RespawningProcessPoolTaskRunner(max_workers=workers or min(2, os.cpu_count() or 1))
     if runner == "dask":
         from prefect_dask import DaskTaskRunner
 

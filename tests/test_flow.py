@@ -244,3 +244,86 @@ def test_sumo_task_retries_a_crash_but_not_bad_input():
     crash = Failed(data=TrafficSimulationError("the SUMO worker process failed (exit -9)"))
     assert retry_unless_bad_input(simulate_traffic, None, bad) is False
     assert retry_unless_bad_input(simulate_traffic, None, crash) is True
+
+
+def _task_states(flow_run_name: str) -> dict[str, list[str]]:
+    """State names of the task runs of the latest flow run called ``flow_run_name``, by task."""
+    import asyncio
+
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import (
+        FlowRunFilter,
+        FlowRunFilterName,
+        TaskRunFilter,
+        TaskRunFilterFlowRunId,
+    )
+    from prefect.client.schemas.sorting import FlowRunSort
+
+    async def read():
+        async with get_client() as client:
+            runs = await client.read_flow_runs(
+                flow_run_filter=FlowRunFilter(name=FlowRunFilterName(any_=[flow_run_name])),
+                sort=FlowRunSort.START_TIME_DESC, limit=1)
+            assert runs, flow_run_name
+            return await client.read_task_runs(task_run_filter=TaskRunFilter(
+                flow_run_id=TaskRunFilterFlowRunId(any_=[runs[0].id])))
+
+    out: dict[str, list[str]] = {}
+    for tr in asyncio.run(read()):
+        out.setdefault(tr.name.split(" ")[0], []).append(tr.state.name if tr.state else "?")
+    return out
+
+
+def test_pavement_change_reruns_no_simulation(process_run, route, tmp_path, prefect_server):
+    """A changed pavement structure (a segment's structure and a layer's thickness) re-runs
+    the damage stage only: every SUMO trip and vehicle run of the flow run is Cached."""
+    from flows import assess_flow
+
+    changed = tmp_path / "pavement"
+    shutil.copytree(route, changed)
+    toml = changed / "route.toml"
+    text = toml.read_text()
+    text = text.replace('pavement = "arterial_ac"', 'pavement = "arterial_ac_weak_subgrade"', 1)
+    text = text.replace("thickness_m = 0.18", "thickness_m = 0.21", 1)
+    toml.write_text(text)
+    out_p, run_p = process_run
+    run_c = assess_flow.run(changed, tmp_path / "out", strategies=STRATS, seeds=1,
+                            runner="process", run_id="pavement-run", report=False)
+    states = _task_states(f"assess {changed}")
+    sims = states["traffic"] + states["simulate"]
+    assert len(states["traffic"]) == 2 and len(states["simulate"]) == 4, states
+    assert set(sims) == {"Cached"}, states
+    assert set(states["damage"]) == {"Completed"}, states
+    # the simulations' data are the process run's; the damage is recomputed and differs
+    for name in ("trajectories", "wheel_loads", "comfort"):
+        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
+        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_c).drop(
+            columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    d_p = datasets.read(out_p, "damage", route="small", run_id=run_p)
+    d_c = datasets.read(tmp_path / "out", "damage", route="small", run_id=run_c)
+    key = ["distress", "segment_id", "strategy", "horizon_years", "wander_sd_m"]
+    mepdg = [d[d.damage_model == "mepdg"].sort_values(key).reset_index(drop=True)
+             for d in (d_p, d_c)]
+    assert len(mepdg[0]) == len(mepdg[1]) > 0
+    assert not np.allclose(mepdg[0].value, mepdg[1].value)
+
+
+def test_killed_vehicle_worker_costs_a_retry_not_the_run(process_run, route, tmp_path,
+                                                         prefect_server, monkeypatch):
+    """A vehicle worker SIGKILLed half a second into its task (as the OOM killer would): the
+    process pool starts afresh, the lost tasks run again, the data equal the undisturbed run's."""
+    from flows import assess_flow
+
+    marker = tmp_path / "killed"
+    monkeypatch.setenv(assess_flow.KILL_WORKER_ONCE, f"simulate-vehicle:{marker}")
+    run_k = assess_flow.run(route, tmp_path, strategies=STRATS, seeds=1, runner="process",
+                            run_id="killed-run", report=False, use_cache=False)
+    assert marker.exists()  # a worker was killed
+    out_p, run_p = process_run
+    for name in NAMES[:-1]:
+        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
+        b = datasets.read(tmp_path, name, route="small", run_id=run_k).drop(columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert datasets.read(tmp_path, "runs", route="small",
+                         run_id=run_k).status.tolist() == ["succeeded"]
