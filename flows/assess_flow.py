@@ -293,9 +293,25 @@ def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seed
         assess.prepare(route_dir, strategies, years, seeds)
     _ensure_api()
     f = assess_route.with_options(task_runner=make_task_runner(runner, dask_address, workers))
-    return f(route_dir=str(route_dir), out_dir=str(out_dir), strategies=list(strategies),
-             years=list(years) if years else None, seeds=seeds, run_id=run_id, report=report,
-             use_cache=use_cache)
+    with _api_in_settings():
+        return f(route_dir=str(route_dir), out_dir=str(out_dir), strategies=list(strategies),
+                 years=list(years) if years else None, seeds=seeds, run_id=run_id,
+                 report=report, use_cache=use_cache)
+
+
+def _api_in_settings():
+    """Put the API URL into Prefect's settings context for the flow run.
+
+    Task runners ship the settings context, not the environment, to their workers: a Dask
+    worker process started elsewhere (``dask worker``) knows the flow's API only from it. A URL
+    exported after Prefect read its settings (:func:`_ensure_api`) is in the environment but
+    not in those settings, and each such worker would start a temporary Prefect server of its
+    own, report its task runs there, and leave that server behind if it is killed.
+    """
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    url = os.environ.get("PREFECT_API_URL") or PREFECT_API_URL.value()
+    return temporary_settings(updates={PREFECT_API_URL: url})
 
 
 def deployments_for(route_dirs: Sequence[str], out_dir: str = "out"):

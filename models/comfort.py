@@ -488,8 +488,12 @@ def band_rms(
         power[..., -1] /= 2.0  # the Nyquist bin is not doubled
     power[..., 0] = 0.0
     freqs = np.fft.rfftfreq(n, d=1.0 / fs_hz)
-    member = (freqs[None, :] >= lower[:, None]) & (freqs[None, :] < upper[:, None])
-    return np.sqrt(power @ member.T.astype(float))
+    # bins lower <= f < upper are contiguous; summed band by band (numpy's pairwise sum), not as
+    # a matrix product: BLAS sums in an order that depends on its thread count, and a result
+    # must not depend on the machine's cores or the task runner
+    lo = np.searchsorted(freqs, lower, side="left")
+    hi = np.searchsorted(freqs, upper, side="left")
+    return np.sqrt(np.stack([power[..., a:b].sum(axis=-1) for a, b in zip(lo, hi)], axis=-1))
 
 
 def a_w_bands(

@@ -1124,7 +1124,7 @@ def _paper(p, reps, coef, sd) -> LocationDamage:
 def _esal(p, reps, coef, sd) -> LocationDamage:
     coef = coef or distress.EsalCoefficients()
     per_block = (2.0 * p / 1000.0 / coef.standard_axle_kn) ** coef.exponent  # [n_b, n_loc]
-    esal = reps @ per_block
+    esal = np.einsum("hb,bl->hl", reps, per_block)  # not BLAS: the same sums on any core count
     n_h, n_loc = esal.shape
     note = (f"AASHO fourth-power load equivalence ({coef.standard_axle_kn:g} kN axle, exponent "
             f"{coef.exponent:g}) of 2 x the total wheel load per location (dynamic load "

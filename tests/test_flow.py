@@ -115,16 +115,94 @@ def test_damage_decreases_where_dynamic_load_decreases(process_run):
     assert d10["passive"].nunique() > 1
 
 
-def test_dask_runner_gives_identical_data(process_run, route, tmp_path, prefect_server):
+def _prefect_servers_with(marker: str) -> list[int]:
+    """Pids of Prefect server processes whose environment holds ``marker``."""
+    import psutil
+
+    pids = []
+    for p in psutil.process_iter(["cmdline"]):
+        try:
+            if "prefect.server" in " ".join(p.info["cmdline"] or ()) and marker in "".join(
+                    f"{k}={v}" for k, v in p.environ().items()):
+                pids.append(p.pid)
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+    return pids
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """An external ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, started
+    as an operator would, with no Prefect settings in their environment (the flow's API reaches
+    them in the task's settings). Yields (address, marker) and stops them."""
+    import os
+    import socket
+    import time
+
+    from distributed import Client
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    marker = str(tmp_path / "dask-worker-home")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    env["PREFECT_HOME"] = marker  # a worker's own temporary server would carry this
+    dask = Path(sys.executable).with_name("dask")
+    addr = f"tcp://127.0.0.1:{port}"
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("scheduler", "worker-0", "worker-1")]
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port",
+                               str(port), "--no-dashboard"], env=env, stdout=logs[0],
+                              stderr=subprocess.STDOUT)]
+    try:
+        procs += [subprocess.Popen([str(dask), "worker", addr, "--nthreads", "1", "--host",
+                                    "127.0.0.1", "--no-dashboard"], env=env, stdout=log,
+                                   stderr=subprocess.STDOUT) for log in logs[1:]]
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                with Client(addr, timeout=5) as c:
+                    if len(c.scheduler_info()["workers"]) == 2:
+                        break
+            except OSError:
+                pass
+            assert time.monotonic() < deadline, (tmp_path / "scheduler.log").read_text()
+            time.sleep(1)
+        yield addr, marker
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for log in logs:
+            log.close()
+
+
+def test_external_dask_workers_give_identical_data_and_report_to_the_flow_api(
+        process_run, route, tmp_path, prefect_server, dask_cluster):
+    """``dask scheduler`` + 2 ``dask worker`` processes: the same data as the process runner;
+    the workers report their task runs to the flow's Prefect API and start no server of their
+    own (none is left after they stop)."""
     from flows import assess_flow
 
+    addr, marker = dask_cluster
     out_p, run_p = process_run
-    run_d = assess_flow.run(route, tmp_path, strategies=STRATS, seeds=1, runner="dask",
-                            run_id="dask-run", report=False, use_cache=False)
+    out = tmp_path / "out"
+    run_d = assess_flow.run(route, out, strategies=STRATS, seeds=1, runner="dask",
+                            dask_address=addr, run_id="dask-run", report=False,
+                            use_cache=False)
     for name in NAMES[:-1]:
         a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(tmp_path, name, route="small", run_id=run_d).drop(columns=["run_id"])
+        b = datasets.read(out, name, route="small", run_id=run_d).drop(columns=["run_id"])
         pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert _prefect_servers_with(marker) == []  # while the workers run
+    states = _task_states(f"assess {route}")  # the latest run of the route: this one
+    assert states["traffic"] == ["Completed"] * 2 and states["simulate"] == ["Completed"] * 4
+    # the workers' log: their task runs, and no temporary server
+    logs = "".join((tmp_path / f"worker-{i}.log").read_text() for i in range(2))
+    assert "Task run 'simulate" in logs and "Starting temporary server" not in logs
 
 
 def test_failed_run_leaves_no_partial_partitions_and_rerun_completes(route, tmp_path):
