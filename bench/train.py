@@ -91,6 +91,37 @@ def main(argv=None):
     print(f"{control.PROPOSED} storing every step (output_every=1): {args.seconds / el:.0f} x "
           f"real time")
     print(f"minimum real-time factor over strategies: {min(rtf.values()):.0f} x (target 500 x)")
+    # what a route assessment runs: the loads summed in the kernel's loop over 0.5 m cells and
+    # the segments, only the floor accelerations kept (200 Hz), against every series kept
+    length = speed * args.seconds + 35.0
+    grid = train.LoadGrid(length, 0.5, tuple((a, min(a + 700.0, length))
+                                             for a in np.arange(0.0, length, 700.0)))
+    for label, kw in (("every series kept", {}),
+                      ("in-loop sums, floor only", {"load_grid": grid, "series": False})):
+        el = np.inf
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            r = train.simulate(params, control.PROPOSED, left, right, traj, dt,
+                               output_every=5, **kw)
+            el = min(el, time.perf_counter() - t0)
+        print(f"{control.PROPOSED}, output every 5 steps, {label:26s}: "
+              f"{args.seconds / el:5.0f} x real time, result {_result_bytes(r) / 1e6:7.1f} MB")
+    print(f"  ({args.seconds:g} s at 1 kHz; the route's cells: {grid.n_cells} x 12 wheels)")
+
+
+def _result_bytes(r) -> int:
+    """Bytes of the arrays a train result holds (its time series and sums)."""
+    import dataclasses
+
+    total = 0
+    for f in dataclasses.fields(r):
+        v = getattr(r, f.name)
+        if isinstance(v, np.ndarray):
+            total += v.nbytes
+        elif dataclasses.is_dataclass(v) and not isinstance(v, type) and f.name == "load_sums":
+            total += sum(getattr(v, g.name).nbytes for g in dataclasses.fields(v)
+                         if isinstance(getattr(v, g.name), np.ndarray))
+    return total
 
 
 if __name__ == "__main__":

@@ -698,7 +698,9 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
               dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
-              rec, switches, lift_offs, off_road, dwell):
+              rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
+              cell_inv_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_ptr, seg_d, seg_f2,
+              seg_max):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
     Parameters (arrays as built by :meth:`MultibodySystem.compile`, plus):
@@ -713,7 +715,13 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     accelerations, tyre forces, damping, joint forces, sensors); the counters into
     ``switches`` (per damper), ``lift_offs`` and ``off_road`` (per tyre). dwell : minimum steps
     between two switches of a damper's command (0: none); a switch asked for sooner is not
-    made, the command is held.
+    made, the command is held. full : whether ``rec`` is written (False: only the sensors are
+    kept, in ``srec``, one row per stored step). Sums over the stored steps, per tyre (chainage
+    of tyre t: chainage - ty_off[t]; ds: its advance to the next stored step, 0 at the last;
+    F: dynamic tyre force): over cells of 1 / cell_inv_dx from chainage 0 (``cell_d`` += ds,
+    ``cell_f`` += ds (ty_static + F), ``cell_s`` += ds speed, where ds > 0; no cells if
+    cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
+    F^2 ds, ``seg_max`` the largest F where ds > 0; ``seg_ptr`` is per-tyre work space).
 
     Returns (max |G q| [m], max |G q'| [m/s]) over all steps: the constraint drift.
 
@@ -739,7 +747,9 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     c_ty = 2 * n
     c_dm = c_ty + nt
     c_jo = c_dm + nd
-    c_se = c_jo + m
+    n_cells = cell_d.shape[1]
+    n_seg = seg_start.shape[0]
+    n_sums = n_cells > 0 or n_seg > 0
     qb = np.zeros((2, n))   # row 0: state q, row 1: stage input
     vb = np.zeros((2, n))
     kq = np.zeros((4, n))   # RK4 slopes of q
@@ -945,19 +955,45 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                     else:
                         in_air[t] = False
                     if store:
-                        rec[o, c_ty + t] = ft
+                        if full:
+                            rec[o, c_ty + t] = ft
+                        if n_sums:
+                            # this stored step's share of the per-cell and per-segment sums
+                            x_t = chainage[i] - ty_off[t]
+                            nxt = i + every
+                            ds = 0.0
+                            if nxt < n_steps:
+                                ds = (chainage[nxt] - ty_off[t]) - x_t
+                                if ds < 0.0:
+                                    ds = 0.0
+                            if n_cells > 0 and ds > 0.0:
+                                cell = int(np.floor(x_t * cell_inv_dx))
+                                if 0 <= cell < n_cells:
+                                    cell_d[t, cell] += ds
+                                    cell_f[t, cell] += ds * (ty_static[t] + ft)
+                                    cell_s[t, cell] += ds * speed[i]
+                            k_ = seg_ptr[t]
+                            while k_ < n_seg and x_t >= seg_end[k_]:
+                                k_ += 1
+                            seg_ptr[t] = k_
+                            if k_ < n_seg and x_t >= seg_start[k_]:
+                                seg_d[t, k_] += ds
+                                seg_f2[t, k_] += ft * ft * ds
+                                if ds > 0.0 and ft > seg_max[t, k_]:
+                                    seg_max[t, k_] = ft
                 if store:
-                    for j in range(n):
-                        rec[o, j] = qb[0, j]
-                        rec[o, n + j] = kv[1, j]
-                    for d in range(nd):
-                        rec[o, c_dm + d] = cb[1, d]
                     for s_ in range(nsens):
                         p = sens_pt[s_]
                         a2 = 0.0
                         for k in range(3):
                             a2 += pt_coef[p, k] * kv[1, pt_idx[p, k]]
-                        rec[o, c_se + s_] = a2
+                        srec[o, s_] = a2
+                if store and full:
+                    for j in range(n):
+                        rec[o, j] = qb[0, j]
+                        rec[o, n + j] = kv[1, j]
+                    for d in range(nd):
+                        rec[o, c_dm + d] = cb[1, d]
                     # joint force on the body of point a: -lambda, lambda = S^-1 (G M^-1 F - b)
                     for r in range(m):
                         lam = 0.0
@@ -1004,7 +1040,8 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
 
 def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt: float,
         hold: int, tau: float, u: float, gain, every: int = 1,
-        baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0) -> dict:
+        baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0, *, series: bool = True,
+        speed=None, cell_dx: float = 0.0, n_cells: int = 0, segments=None) -> dict:
     """Allocate outputs and call :func:`integrate`; returns a dict of arrays.
 
     ``codes`` is one strategy code (row of :data:`models.control.LAWS`) per damper, or one for
@@ -1013,19 +1050,40 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     samples [N]), ``c`` (damping, dampers x samples [N s/m]), ``joint`` (joint force, joints x
     samples [N]), ``sensor`` (sensors x samples [m/s^2]), ``switches``, ``lift_offs``,
     ``off_road`` (counts), ``drift``, ``drift_velocity``.
+
+    With ``series=False`` only ``sensor`` of the time series is kept (the others have no
+    samples), so memory grows with the stored sensor samples only. ``speed`` (per step [m/s]),
+    ``cell_dx`` [m] with ``n_cells`` and ``segments`` (rows of [start, end) chainage [m],
+    increasing) ask for the in-loop sums of :func:`integrate`, returned as ``cell_d``,
+    ``cell_f``, ``cell_s`` (tyres x cells) and ``seg_d``, ``seg_f2``, ``seg_max`` (tyres x
+    segments).
     """
     cp = compiled
     n_steps = chainage.shape[0]
     n_out = (n_steps - 1) // every + 1
     n = cp.mass.shape[0]
     nd, nt, m, ns = cp.dm_up.shape[0], cp.ty_pt.shape[0], cp.g_ptr.shape[0] - 1, cp.sens_pt.shape[0]
-    width = 2 * n + nt + nd + m + ns
-    rec = np.zeros((n_out, width))  # time-major while integrating: contiguous writes
+    width = 2 * n + nt + nd + m
+    # time-major while integrating: contiguous writes
+    rec = np.zeros((n_out if series else 0, width))
+    srec = np.zeros((n_out, ns))
     counts = {k: np.zeros(c, dtype=np.int64) for k, c in
               (("switches", nd), ("lift_offs", nt), ("off_road", nt))}
     codes = np.ascontiguousarray(np.broadcast_to(np.asarray(codes, dtype=np.int64), (nd,)))
     reads_acc = np.ascontiguousarray(reads_acceleration(codes))
     gain = np.ascontiguousarray(np.broadcast_to(np.asarray(gain, dtype=float), (nd,)))
+    n_cells = int(n_cells) if cell_dx > 0 else 0
+    seg = np.zeros((0, 2)) if segments is None else np.asarray(segments, dtype=float).reshape(-1, 2)
+    if (n_cells or len(seg)) and speed is None:
+        raise ValueError("the in-loop sums need the speed at every step")
+    if len(seg) and not (np.all(seg[:, 1] > seg[:, 0]) and np.all(seg[1:, 0] >= seg[:-1, 1])):
+        raise ValueError("segments must be increasing [start, end) rows")
+    speed = np.zeros(n_steps) if speed is None else np.ascontiguousarray(speed, dtype=float)
+    if speed.shape != (n_steps,):
+        raise ValueError(f"speed must have one value per step ({n_steps}), got {speed.shape}")
+    sums = {k: np.zeros((nt, n_cells)) for k in ("cell_d", "cell_f", "cell_s")}
+    sums.update({k: np.zeros((nt, len(seg))) for k in ("seg_d", "seg_f2")})
+    sums["seg_max"] = np.full((nt, len(seg)), -np.inf)
     drift, drift_v = integrate(
         codes, reads_acc, cp.mass, cp.n_multi, cp.pt_idx, cp.pt_coef, cp.sp_up, cp.sp_lo, cp.sp_k, cp.sp_c,
         cp.dm_up, cp.dm_lo, cp.dm_k, cp.dm_c0, cp.dm_cp, cp.dm_cmin, cp.dm_cmax, cp.dm_b1,
@@ -1035,14 +1093,19 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         np.asarray(tr_dx, dtype=float), np.asarray(tr_n, dtype=np.int64),
         np.ascontiguousarray(chainage, dtype=float), np.ascontiguousarray(signal, dtype=float),
         float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
-        rec, counts["switches"], counts["lift_offs"], counts["off_road"], int(dwell_steps))
+        rec, counts["switches"], counts["lift_offs"], counts["off_road"], int(dwell_steps),
+        bool(series), srec, np.ascontiguousarray(cp.statics.tyre_load, dtype=float), speed,
+        1.0 / cell_dx if n_cells else 0.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
+        np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
+        np.zeros(nt, dtype=np.int64), sums["seg_d"], sums["seg_f2"], sums["seg_max"])
     out = dict(counts)
+    out.update(sums)
     start = 0
-    for key, size in (("q", n), ("acc", n), ("tyre", nt), ("c", nd), ("joint", m),
-                      ("sensor", ns)):
+    for key, size in (("q", n), ("acc", n), ("tyre", nt), ("c", nd), ("joint", m)):
         out[key] = np.ascontiguousarray(rec[:, start:start + size].T)  # rows x samples
         start += size
     del rec
+    out["sensor"] = np.ascontiguousarray(srec.T)
     out["drift"] = float(drift)
     out["drift_velocity"] = float(drift_v)
     return out

@@ -545,6 +545,69 @@ def statics(params: TrainParams, accel_m_s2: float = 0.0) -> TrainStatics:
 
 # --- simulation -----------------------------------------------------------------------------
 
+
+@dataclass(frozen=True)
+class LoadGrid:
+    """Where the train kernel sums the tyre loads in its loop (:func:`simulate`, ``load_grid``).
+
+    Parameters
+    ----------
+    length_m : float
+        Route length [m]; cells of ``cell_m`` cover [0, length_m).
+    cell_m : float
+        Cell length [m] (0: no cells).
+    segments : tuple of (start, end)
+        Segment bounds [m], increasing and not overlapping.
+    """
+
+    length_m: float
+    cell_m: float = 0.0
+    segments: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not (self.length_m > 0 and math.isfinite(self.length_m)):
+            raise ValueError(f"length_m must be > 0, got {self.length_m!r}")
+        if not (self.cell_m >= 0 and math.isfinite(self.cell_m)):
+            raise ValueError(f"cell_m must be >= 0, got {self.cell_m!r}")
+        seg = np.asarray(self.segments, dtype=float).reshape(-1, 2)
+        if len(seg) and not (np.all(seg[:, 1] > seg[:, 0]) and np.all(seg[1:, 0] >= seg[:-1, 1])):
+            raise ValueError(f"segments must be increasing, non-overlapping (start, end) pairs, "
+                             f"got {self.segments!r}")
+
+    @property
+    def n_cells(self) -> int:
+        return int(math.ceil(self.length_m / self.cell_m - 1e-9)) if self.cell_m > 0 else 0
+
+
+@dataclass(frozen=True)
+class LoadSums:
+    """Sums over the stored steps of each wheel's travel ds (to its next stored step, 0 at the
+    last) and dynamic tyre force F, computed in the kernel's loop (:class:`LoadGrid`).
+
+    Attributes
+    ----------
+    grid : LoadGrid
+    cell_distance_m, cell_force_distance_n_m, cell_speed_distance_m2_s : ndarray, wheels x cells
+        Sum of ds [m], of ds (static + F) [N m] and of ds v [m^2/s] over each cell, where ds > 0.
+    segment_distance_m, segment_force2_distance_n2_m : ndarray, wheels x segments
+        Sum of ds [m] and of F^2 ds [N^2 m] over each segment.
+    segment_max_force_n : ndarray, wheels x segments
+        Largest F over the segment's samples with ds > 0 [N] (-inf where there is none).
+
+    These are the sums :func:`pipeline.damage.path_loads` and
+    :func:`pipeline.assess.segment_wheel_loads` form from the stored series, so a run needs no
+    series of its loads.
+    """
+
+    grid: LoadGrid
+    cell_distance_m: np.ndarray = field(repr=False)
+    cell_force_distance_n_m: np.ndarray = field(repr=False)
+    cell_speed_distance_m2_s: np.ndarray = field(repr=False)
+    segment_distance_m: np.ndarray = field(repr=False)
+    segment_force2_distance_n2_m: np.ndarray = field(repr=False)
+    segment_max_force_n: np.ndarray = field(repr=False)
+
+
 @dataclass(frozen=True)
 class TrainResult:
     """One simulation of the train.
@@ -596,6 +659,11 @@ class TrainResult:
         Largest |Phi| = |G q| over all steps [m].
     constraint_drift_velocity_m_s : float
         Largest |G q'| [m/s].
+    load_sums : LoadSums or None
+        The in-loop sums of the tyre loads, when the run was given a :class:`LoadGrid`.
+    series : bool
+        False when the run kept only the floor accelerations (and t, chainage, speed, accel) of
+        its time series: the other series then have no samples.
     """
 
     strategy: str
@@ -626,6 +694,8 @@ class TrainResult:
     samples_off_road: np.ndarray = field(repr=False)
     constraint_drift_m: float = 0.0
     constraint_drift_velocity_m_s: float = 0.0
+    load_sums: LoadSums | None = field(default=None, repr=False)
+    series: bool = True
 
     @property
     def corner_names(self) -> tuple[str, ...]:
@@ -746,7 +816,8 @@ def _tracks(road_left, road_right):
 
 def simulate(params: TrainParams, strategy: str, road_left, road_right, trajectory: Trajectory,
              dt: float, *, output_every: int = 1, wheel_delays: bool = True,
-             law_params: LawParams | None = None, **options) -> TrainResult:
+             law_params: LawParams | None = None, load_grid: LoadGrid | None = None,
+             series: bool = True, **options) -> TrainResult:
     """Simulate the train with damper strategy ``strategy`` at every corner.
 
     Parameters
@@ -774,6 +845,13 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         The law's own parameters (tuned per route), applied at every corner: c_passive, c_min,
         c_max replace the train's, b1 and b2 every car's, u and gain the controller's. The range
         must lie inside the train's physical range (``params.c_min``, ``params.c_max``).
+    load_grid : LoadGrid, optional
+        Sum each wheel's load over the route's cells and segments in the kernel's loop, at the
+        stored steps (``TrainResult.load_sums``, :class:`LoadSums`).
+    series : bool
+        True (default): keep every time series. False: keep only the floor accelerations (and
+        t, chainage, speed, accel); with ``load_grid`` that is all a route assessment needs,
+        and a run's memory then grows with its floor samples only.
 
     Returns
     -------
@@ -815,9 +893,19 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         params = dataclasses.replace(params, c_passive=c_passive, c_min=c_min, c_max=c_max)
         thresholds = (lp.get("b1"), lp.get("b2"))
     cp = params.system(wheel_delays=wheel_delays, thresholds=thresholds).compile(G)
+    grid = load_grid
+    if grid is not None and not isinstance(grid, LoadGrid):
+        raise ValueError(f"load_grid must be a models.train.LoadGrid, got {type(grid).__name__}")
     out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage, trajectory.accel, dt, hold,
                  ctrl.damper_time_constant_s, u, gain, output_every,
-                 dwell_steps=ctrl.dwell_steps(dt))
+                 dwell_steps=ctrl.dwell_steps(dt), series=bool(series),
+                 speed=trajectory.speed if grid is not None else None,
+                 cell_dx=grid.cell_m if grid is not None else 0.0,
+                 n_cells=grid.n_cells if grid is not None else 0,
+                 segments=grid.segments if grid is not None else None)
+    sums = None if grid is None else LoadSums(
+        grid, out["cell_d"], out["cell_f"], out["cell_s"], out["seg_d"], out["seg_f2"],
+        out["seg_max"])
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)
     return TrainResult(
@@ -834,7 +922,8 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         damping=out["c"], joint_names=params.joint_names,
         static_joint_force=cp.statics.joint_force.copy(), joint_force_dynamic=out["joint"],
         switches=out["switches"], lift_offs=out["lift_offs"], samples_off_road=out["off_road"],
-        constraint_drift_m=out["drift"], constraint_drift_velocity_m_s=out["drift_velocity"])
+        constraint_drift_m=out["drift"], constraint_drift_velocity_m_s=out["drift_velocity"],
+        load_sums=sums, series=bool(series))
 
 
 # --- linear analyses ------------------------------------------------------------------------

@@ -157,22 +157,43 @@ def segment_wheel_loads(wheel_chainage: np.ndarray, tyre_force_dynamic: np.ndarr
     ds = np.clip(ds, 0.0, None)
     starts = np.array([s.chainage_start_m for s in segments])
     ends = np.array([s.chainage_end_m for s in segments])
-    rows = []
-    for w, name in enumerate(wheel_names):
+    nw, ns = len(wheel_names), len(segments)
+    dist = np.zeros((nw, ns))
+    f2 = np.zeros((nw, ns))
+    fmax = np.full((nw, ns), -np.inf)
+    for w in range(nw):
         # chainage never decreases, so each segment is one slice of the samples
         lo = np.searchsorted(wc[w], starts, side="left")
         hi = np.searchsorted(wc[w], ends, side="left")
-        static = float(static_wheel_load[w])
-        for s, i0, i1 in zip(segments, lo, hi):
+        for k, (i0, i1) in enumerate(zip(lo, hi)):
             d = ds[w, i0:i1]
-            dist = d.sum()
-            if dist <= 0.5 * s.length_m:
-                continue  # the wheel did not run over most of this segment
+            dist[w, k] = d.sum()
             fw = f[w, i0:i1]
             # np.sum, not np.dot: BLAS may sum in another order in another process, and a
             # re-run must give identical bytes
-            rms = math.sqrt(float(np.sum(fw * fw * d)) / dist)
-            mx = float(np.max(fw[d > 0]))
+            f2[w, k] = np.sum(fw * fw * d)
+            if np.any(d > 0):
+                fmax[w, k] = np.max(fw[d > 0])
+    return segment_wheel_loads_from_sums(dist, f2, fmax, wheel_names, static_wheel_load,
+                                         segments)
+
+
+def segment_wheel_loads_from_sums(distance_m: np.ndarray, force2_distance_n2_m: np.ndarray,
+                                  max_force_n: np.ndarray, wheel_names: Sequence[str],
+                                  static_wheel_load: np.ndarray,
+                                  segments: Sequence[Segment]) -> pd.DataFrame:
+    """The rows of :func:`segment_wheel_loads` from each wheel's per-segment sums of ds and
+    F^2 ds and its largest F (wheels x segments; formed from the stored series, or by the
+    train kernel in its loop, :class:`models.train.LoadSums`, ``segment_*``)."""
+    rows = []
+    for w, name in enumerate(wheel_names):
+        static = float(static_wheel_load[w])
+        for k, s in enumerate(segments):
+            dist = float(distance_m[w, k])
+            if dist <= 0.5 * s.length_m:
+                continue  # the wheel did not run over most of this segment
+            rms = math.sqrt(float(force2_distance_n2_m[w, k]) / dist)
+            mx = float(max_force_n[w, k])
             rows.append((s.id, name, static / 1e3, rms / 1e3, mx / 1e3, rms / static))
     return pd.DataFrame(rows, columns=["segment_id", "wheel", "static_load_kn",
                                        "rms_dynamic_load_kn", "max_dynamic_load_kn", "dlc"])
@@ -569,21 +590,30 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     params = cfg.vehicle.train_params()
     left, right = route_road(cfg, track_m=params.track_m)
     traj = train.Trajectory.from_frame(trajectory, VEHICLE_DT_S)
+    # the kernel sums the loads over the damage cells and segments in its loop and keeps only
+    # the floor accelerations: memory grows with those samples, not with every state
+    grid = train.LoadGrid(length_m=cfg.length_m, cell_m=cfg.damage.resolution_m,
+                          segments=tuple((s.chainage_start_m, s.chainage_end_m)
+                                         for s in cfg.segments))
     res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
                          output_every=OUTPUT_EVERY, controller=cfg.control.options(),
-                         law_params=cfg.control.law_params(strategy))
+                         law_params=cfg.control.law_params(strategy), load_grid=grid,
+                         series=False)
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
-    wl = segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
-                             res.static_wheel_load, cfg.segments)
+    ls = res.load_sums
+    wl = segment_wheel_loads_from_sums(ls.segment_distance_m, ls.segment_force2_distance_n2_m,
+                                       ls.segment_max_force_n, res.wheel_names,
+                                       res.static_wheel_load, cfg.segments)
     floor = res.floor_acceleration[:, :fft_length(res.floor_acceleration.shape[1])]
     cf = comfort_rows(floor, fs, res.floor_point_names)
     cf["switches_per_s"] = res.switches_per_second  # the whole train's dampers, this trip
     sp = spectra_rows(floor, fs, res.floor_point_names)
     tag = dict(pattern=pattern, strategy=strategy, seed=int(trip))
-    from pipeline.damage import path_loads
+    from pipeline.damage import path_loads_from_sums
 
-    paths = path_loads(res.wheel_chainage, res.tyre_force_dynamic, res.static_wheel_load,
-                       res.speed, res.wheel_names, cfg.length_m, cfg.damage.resolution_m)
+    paths = path_loads_from_sums(ls.cell_distance_m, ls.cell_force_distance_n_m,
+                                 ls.cell_speed_distance_m2_s, res.static_wheel_load,
+                                 res.wheel_names, cfg.damage.resolution_m)
     return {"wheel_loads": _front(wl, tag), "comfort": _front(cf, tag),
             "spectra": _front(sp, {"pattern": pattern, "strategy": strategy, "seed": int(trip)}),
             "path_loads": paths, "tag": tag}

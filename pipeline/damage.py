@@ -96,16 +96,38 @@ def path_loads(wheel_chainage: np.ndarray, tyre_force_dynamic: np.ndarray,
     v = np.asarray(speed_m_s, dtype=float)
     n_cells = int(math.ceil(length_m / dx_m - 1e-9))
     nw = wc.shape[0]
-    force = np.empty((nw, n_cells), dtype=np.float32)
-    speed = np.empty((nw, n_cells), dtype=np.float32)
-    covered = np.zeros((nw, n_cells), dtype=bool)
+    dist = np.zeros((nw, n_cells))
+    fsum = np.zeros((nw, n_cells))
+    ssum = np.zeros((nw, n_cells))
     for w in range(nw):
         ds = np.clip(np.diff(wc[w], append=wc[w, -1]), 0.0, None)
         idx = np.floor(wc[w] / dx_m).astype(np.int64)
         ok = (idx >= 0) & (idx < n_cells) & (ds > 0)
-        d = np.bincount(idx[ok], weights=ds[ok], minlength=n_cells)
-        f = np.bincount(idx[ok], weights=ds[ok] * (static[w] + fd[w, ok]), minlength=n_cells)
-        s = np.bincount(idx[ok], weights=ds[ok] * v[ok], minlength=n_cells)
+        dist[w] = np.bincount(idx[ok], weights=ds[ok], minlength=n_cells)
+        fsum[w] = np.bincount(idx[ok], weights=ds[ok] * (static[w] + fd[w, ok]),
+                              minlength=n_cells)
+        ssum[w] = np.bincount(idx[ok], weights=ds[ok] * v[ok], minlength=n_cells)
+    return path_loads_from_sums(dist, fsum, ssum, static, wheel_names, dx_m)
+
+
+def path_loads_from_sums(distance_m: np.ndarray, force_distance_n_m: np.ndarray,
+                         speed_distance_m2_s: np.ndarray, static_wheel_load: np.ndarray,
+                         wheel_names: Sequence[str], dx_m: float) -> PathLoads:
+    """:class:`PathLoads` from each wheel's per-cell sums of ds, ds F_total and ds v.
+
+    The sums are those :func:`path_loads` forms from the stored series, or the train kernel
+    forms in its loop (:class:`models.train.LoadSums`, ``cell_*``); wheels x cells each.
+    """
+    dist = np.asarray(distance_m, dtype=float)
+    static = np.asarray(static_wheel_load, dtype=float)
+    nw, n_cells = dist.shape
+    force = np.empty((nw, n_cells), dtype=np.float32)
+    speed = np.empty((nw, n_cells), dtype=np.float32)
+    covered = np.zeros((nw, n_cells), dtype=bool)
+    for w in range(nw):
+        d = dist[w]
+        f = force_distance_n_m[w]
+        s = speed_distance_m2_s[w]
         have = d > 0
         covered[w] = have
         force[w] = np.where(have, f / np.where(have, d, 1.0), static[w])
