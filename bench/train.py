@@ -96,17 +96,34 @@ def main(argv=None):
     length = speed * args.seconds + 35.0
     grid = train.LoadGrid(length, 0.5, tuple((a, min(a + 700.0, length))
                                              for a in np.arange(0.0, length, 700.0)))
-    for label, kw in (("every series kept", {}),
-                      ("in-loop sums, floor only", {"load_grid": grid, "series": False})):
+    lean = {"load_grid": grid, "series": False}
+    results = {}
+    for label, kw in (("RK4, every series kept", {}),
+                      ("RK4, in-loop sums, floor only", lean),
+                      ("RK2, in-loop sums, floor only (route)", {**lean, "integrator": "rk2"})):
         el = np.inf
         for _ in range(args.repeats):
             t0 = time.perf_counter()
             r = train.simulate(params, control.PROPOSED, left, right, traj, dt,
                                output_every=5, **kw)
             el = min(el, time.perf_counter() - t0)
-        print(f"{control.PROPOSED}, output every 5 steps, {label:26s}: "
+        results[label] = r
+        print(f"{control.PROPOSED}, output every 5 steps, {label:38s}: "
               f"{args.seconds / el:5.0f} x real time, result {_result_bytes(r) / 1e6:7.1f} MB")
     print(f"  ({args.seconds:g} s at 1 kHz; the route's cells: {grid.n_cells} x 12 wheels)")
+    # accuracy of the route's integrator against RK4 on this case, per strategy
+    print("RK2 against RK4 (max over wheels / floor points of the relative rms difference):")
+    for s in control.STRATEGIES:
+        a = train.simulate(params, s, left, right, traj, dt, output_every=5)
+        b = train.simulate(params, s, left, right, traj, dt, output_every=5, integrator="rk2")
+        sel = a.t >= 5.0
+
+        def rms(x, sel=sel):
+            return np.sqrt(np.mean(x[:, sel] ** 2, axis=1))
+
+        dt_ = np.max(np.abs(rms(b.tyre_force_dynamic) / rms(a.tyre_force_dynamic) - 1))
+        df = np.max(np.abs(rms(b.floor_acceleration) / rms(a.floor_acceleration) - 1))
+        print(f"  {s:20s} tyre load {dt_:8.1e}   floor acceleration {df:8.1e}")
 
 
 def _result_bytes(r) -> int:

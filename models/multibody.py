@@ -700,7 +700,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
               cell_inv_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_ptr, seg_d, seg_f2,
-              seg_max):
+              seg_max, rk2):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
     Parameters (arrays as built by :meth:`MultibodySystem.compile`, plus):
@@ -722,6 +722,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     ``cell_f`` += ds (ty_static + F), ``cell_s`` += ds speed, where ds > 0; no cells if
     cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
     F^2 ds, ``seg_max`` the largest F where ds > 0; ``seg_ptr`` is per-tyre work space).
+    rk2 : integrate with the explicit midpoint rule (two right-hand sides a step), not RK4.
 
     Returns (max |G q| [m], max |G q'| [m/s]) over all steps: the constraint drift.
 
@@ -1017,6 +1018,14 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                     kq[0, j] = vb[0, j]
                     qb[1, j] = qb[0, j] + h2 * kq[0, j]
                     vb[1, j] = vb[0, j] + h2 * kv[1, j]
+            elif stage == 2 and rk2:
+                # explicit midpoint rule: the slope at the midpoint carries the whole step
+                for j in range(n):
+                    qb[0, j] += dt * vb[1, j]
+                    vb[0, j] += dt * kv[2, j]
+                for t in range(nt):
+                    rb[0, t] = rb[2, t]
+                stage = 4  # ends this step's loop
             elif stage == 2:
                 for j in range(n):
                     kq[1, j] = vb[1, j]
@@ -1038,10 +1047,16 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     return drift, drift_v
 
 
+METHODS = ("rk4", "rk2")
+"""Integrators of :func:`integrate`: classical Runge-Kutta (4 right-hand sides a step) or the
+explicit midpoint rule (2)."""
+
+
 def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt: float,
         hold: int, tau: float, u: float, gain, every: int = 1,
         baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0, *, series: bool = True,
-        speed=None, cell_dx: float = 0.0, n_cells: int = 0, segments=None) -> dict:
+        speed=None, cell_dx: float = 0.0, n_cells: int = 0, segments=None,
+        method: str = "rk4") -> dict:
     """Allocate outputs and call :func:`integrate`; returns a dict of arrays.
 
     ``codes`` is one strategy code (row of :data:`models.control.LAWS`) per damper, or one for
@@ -1058,6 +1073,8 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     ``cell_f``, ``cell_s`` (tyres x cells) and ``seg_d``, ``seg_f2``, ``seg_max`` (tyres x
     segments).
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     cp = compiled
     n_steps = chainage.shape[0]
     n_out = (n_steps - 1) // every + 1
@@ -1097,7 +1114,8 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         bool(series), srec, np.ascontiguousarray(cp.statics.tyre_load, dtype=float), speed,
         1.0 / cell_dx if n_cells else 0.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
         np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
-        np.zeros(nt, dtype=np.int64), sums["seg_d"], sums["seg_f2"], sums["seg_max"])
+        np.zeros(nt, dtype=np.int64), sums["seg_d"], sums["seg_f2"], sums["seg_max"],
+        method == "rk2")
     out = dict(counts)
     out.update(sums)
     start = 0

@@ -817,7 +817,7 @@ def _tracks(road_left, road_right):
 def simulate(params: TrainParams, strategy: str, road_left, road_right, trajectory: Trajectory,
              dt: float, *, output_every: int = 1, wheel_delays: bool = True,
              law_params: LawParams | None = None, load_grid: LoadGrid | None = None,
-             series: bool = True, **options) -> TrainResult:
+             series: bool = True, integrator: str = "rk4", **options) -> TrainResult:
     """Simulate the train with damper strategy ``strategy`` at every corner.
 
     Parameters
@@ -852,6 +852,9 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         True (default): keep every time series. False: keep only the floor accelerations (and
         t, chainage, speed, accel); with ``load_grid`` that is all a route assessment needs,
         and a run's memory then grows with its floor samples only.
+    integrator : {"rk4", "rk2"}
+        Classical Runge-Kutta (default; four right-hand sides a step) or the explicit midpoint
+        rule (two; see ``bench/train.py`` for its accuracy against RK4).
 
     Returns
     -------
@@ -902,7 +905,8 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
                  speed=trajectory.speed if grid is not None else None,
                  cell_dx=grid.cell_m if grid is not None else 0.0,
                  n_cells=grid.n_cells if grid is not None else 0,
-                 segments=grid.segments if grid is not None else None)
+                 segments=grid.segments if grid is not None else None,
+                 method=integrator)
     sums = None if grid is None else LoadSums(
         grid, out["cell_d"], out["cell_f"], out["cell_s"], out["seg_d"], out["seg_f2"],
         out["seg_max"])

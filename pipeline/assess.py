@@ -507,6 +507,7 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
                      if isinstance(v, (int, float, str, tuple, list)) or v is None},
         "segments": [dataclasses.asdict(s) for s in cfg.segments],
         "road_seed": cfg.road.seed, "road_dx_m": cfg.road.dx_m, "dt_s": VEHICLE_DT_S,
+        "integrator": VEHICLE_INTEGRATOR,
         "vehicle": f"models.train.TrainParams, {cfg.vehicle.describe()}",
         "damage": dataclasses.asdict(cfg.damage),
         "control": dataclasses.asdict(cfg.control),
@@ -575,6 +576,13 @@ VEHICLE_DT_S = 1e-3
 OUTPUT_EVERY = 5
 """Vehicle outputs are kept every 5th step (200 Hz): enough for comfort bands to 22 Hz."""
 
+VEHICLE_INTEGRATOR = "rk2"
+"""The train's integrator on a route: the explicit midpoint rule, two right-hand sides a step
+instead of RK4's four. At 1 kHz the train's fastest mode has |lambda dt| < 0.03, deep inside
+the rule's stable region; its rms tyre loads and floor accelerations differ from RK4's by
+about 1e-4 (continuous laws) and as much as RK4's own at that step from a 0.5 ms reference
+(switching laws, 0.3-1 %, where a switch instant moves by a step); ``bench/train.py``."""
+
 
 def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
                 trajectory: pd.DataFrame) -> dict[str, pd.DataFrame]:
@@ -598,7 +606,7 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
                          output_every=OUTPUT_EVERY, controller=cfg.control.options(),
                          law_params=cfg.control.law_params(strategy), load_grid=grid,
-                         series=False)
+                         series=False, integrator=VEHICLE_INTEGRATOR)
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     ls = res.load_sums
     wl = segment_wheel_loads_from_sums(ls.segment_distance_m, ls.segment_force2_distance_n2_m,

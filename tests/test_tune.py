@@ -133,13 +133,15 @@ def test_tuned_parameters_round_trip_through_route_toml_into_a_run(tmp_path):
     res = train.simulate(params, "sh-add", left, right,
                          train.Trajectory.from_frame(traj, assess.VEHICLE_DT_S),
                          assess.VEHICLE_DT_S, output_every=assess.OUTPUT_EVERY,
-                         controller=cfg.control.options(), law_params=lp)
+                         controller=cfg.control.options(), law_params=lp,
+                         integrator=assess.VEHICLE_INTEGRATOR)
     assert res.params.c_min == 4100.0 and res.params.c_max == 21000.0
     assert float(res.damping.max()) <= 21000.0 + 1e-9
     assert float(res.damping.min()) >= 4100.0 - 1e-9
     wl = assess.segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic,
                                     res.wheel_names, res.static_wheel_load, cfg.segments)
-    np.testing.assert_array_equal(wl["rms_dynamic_load_kn"].to_numpy(float), a)
+    # the run sums in the kernel's loop, this in numpy: equal to round-off
+    np.testing.assert_allclose(wl["rms_dynamic_load_kn"].to_numpy(float), a, rtol=1e-12)
 
 
 @pytest.mark.parametrize(("extra", "message"), [
