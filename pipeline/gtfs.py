@@ -6,11 +6,24 @@ gtfs-kit (maintained, pandas based) pulls geopandas and shapely, counts a freque
 template once (7 trips on a weekday of transitfeed's ``good_feed`` instead of 140), and its
 reader raises pandas errors rather than naming the file, row and field of a broken value.
 partridge is unmaintained, transitfeed is Python 2 era, and the MobilityData validator is Java.
-So this module is a small reader of its own: the ``csv`` module (exact row numbers, no type
-guessing, every value kept as text) and pandas for the vectorised checks. It reads only the
-eight files the timetable stage (:mod:`pipeline.timetable`) needs (agency, stops, routes, trips,
-stop_times, calendar, calendar_dates, frequencies); other GTFS files are only checked for being
-GTFS file names. The specification: https://gtfs.org/documentation/schedule/reference/
+So this module is a small reader of its own. It reads only the eight files the timetable stage
+(:mod:`pipeline.timetable`) needs (agency, stops, routes, trips, stop_times, calendar,
+calendar_dates, frequencies); other GTFS files are only checked for being GTFS file names. The
+specification: https://gtfs.org/documentation/schedule/reference/
+
+Reading at agency scale
+-----------------------
+Every value is kept as text (no type guessing) and every row keeps its row number. Files are
+parsed by ``pyarrow.csv`` into text columns (its CSV dialect is that of Python's ``csv`` module:
+quotes, doubled quotes, any mix of CRLF, LF and CR); rows with a different number of cells than
+the header go through ``csv`` one by one, and a file whose rows span lines (a line break inside a
+quoted field), starts with a blank line or has a field over ``csv.field_size_limit()`` is read
+entirely by ``csv``, so its row numbers and messages stay those of ``csv``. The checks run on
+the distinct values of a column (a few thousand trip_ids or times among millions of stop_times
+rows) with the same pandas expressions as for a small feed, then map back to the rows; sorting
+and grouping use integer codes. A feed of 200 routes, 100 000 trips and 3 million stop_times rows
+(120 MB) reads, with a year of :func:`pipeline.timetable.trips_per_date`, in a few seconds and
+well under 1 GB (``bench/gtfs.py``).
 
 Broken feeds
 ------------
@@ -34,18 +47,22 @@ members in subfolders are ignored (GTFS files must sit at the root of the archiv
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import re
 import warnings
 import zipfile
 import zlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pacsv
 
 from models.errors import InputError
 from pipeline.service_day import TIME_RE, WEEKDAYS
@@ -177,31 +194,62 @@ _ROUTE_TYPES = frozenset(range(8)) | {11, 12} | frozenset(range(100, 1800))
 _INT_RE = r"^\d+$"
 
 # ---------------------------------------------------------------------------------------------
-# Times and dates as text columns
+# Times and dates: the rules, applied to the distinct values of a column (_Table.per_value)
+
+_TIME_ASCII = r"^(?P<h>[0-9]{1,3}):(?P<m>[0-5][0-9]):(?P<s>[0-5][0-9])$"
+"""TIME_RE for ASCII digits, for pyarrow (RE2); values it misses are tried with TIME_RE itself."""
 
 
-def _times(s: pd.Series) -> tuple[np.ndarray, np.ndarray]:
-    """(seconds with NaN for empty, bad-format mask) for a text Series of GTFS times."""
-    ext = s.str.extract(TIME_RE.pattern)
-    ok = ext[0].notna().to_numpy()
-    secs = np.full(len(s), np.nan)
+def _times_of(s: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+    """(seconds with NaN for empty, bad-format mask) for a text Series of GTFS times.
+
+    A value is a time when it matches ``pipeline.service_day.TIME_RE`` (``H:MM:SS`` to
+    ``HHH:MM:SS``); the ASCII matches are parsed by pyarrow, any other non-empty value is tried
+    with TIME_RE (its ``\\d`` also takes non-ASCII digits, which ``int`` reads).
+    """
+    values = s.to_numpy(dtype=object)
+    secs = np.full(len(values), np.nan)
+    if not len(values):
+        return secs, np.zeros(0, dtype=bool)
+    ex = pc.extract_regex(pa.array(values, type=pa.string()), _TIME_ASCII)
+    ok = ex.is_valid().to_numpy(zero_copy_only=False)
     if ok.any():
-        parts = ext[ok].astype(np.int64).to_numpy()
-        secs[ok] = parts[:, 0] * 3600 + parts[:, 1] * 60 + parts[:, 2]
-    bad = (s != "").to_numpy() & ~ok
-    return secs, bad
+        h, m, sec = (pc.cast(pc.struct_field(ex, [k]), pa.float64()).to_numpy(zero_copy_only=False)
+                     for k in range(3))
+        secs[ok] = (h * 3600 + m * 60 + sec)[ok]
+    nonempty = values != ""
+    for i in np.flatnonzero(nonempty & ~ok):
+        match = TIME_RE.search(values[i])
+        if match:
+            hh, mm, ss = (int(g) for g in match.groups())
+            secs[i] = hh * 3600 + mm * 60 + ss
+            ok[i] = True
+    return secs, nonempty & ~ok
 
 
-def _dates(s: pd.Series) -> tuple[pd.Series, np.ndarray]:
+def _dates_of(s: pd.Series) -> tuple[pd.Series, np.ndarray]:
     """(datetime64 Series, bad mask) for a text Series of GTFS dates YYYYMMDD."""
     parsed = pd.to_datetime(s.where(s.str.fullmatch(r"\d{8}"), None), format="%Y%m%d",
                             errors="coerce")
     return parsed, parsed.isna().to_numpy()
 
 
+def _int_bad(s: pd.Series, allowed: Iterable[int] | None, allow_empty: bool) -> np.ndarray:
+    """Mask of the values of a text Series that are not integers (in ``allowed``)."""
+    ok_fmt = s.str.fullmatch(_INT_RE).fillna(False).to_numpy(dtype=bool)
+    bad = ~ok_fmt
+    if allowed is not None:
+        allowed = set(allowed)
+        vals = pd.to_numeric(s.where(ok_fmt, None), errors="coerce")
+        bad |= ok_fmt & ~vals.isin(allowed).to_numpy()
+    if allow_empty:
+        bad &= (s != "").to_numpy()
+    return bad
+
+
 
 # ---------------------------------------------------------------------------------------------
-# Reading: sources, decoding, CSV
+# Reading: sources, decoding
 
 
 def _unsafe_member(name: str) -> bool:
@@ -288,7 +336,9 @@ def _locate(data: bytes, offset: int) -> tuple[int, str | None]:
     return line, None
 
 
-def _decode(name: str, data: bytes, report: _Report) -> str | None:
+
+def _decode(name: str, data: bytes, report: _Report) -> bytes | None:
+    """The bytes of a file checked to be UTF-8 text without NUL, BOM removed; None if not."""
     if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
         report.error(f"{name}: encoded as UTF-16 (byte-order mark {data[:2].hex(' ').upper()}); "
                      "GTFS files must be UTF-8")
@@ -303,51 +353,225 @@ def _decode(name: str, data: bytes, report: _Report) -> str | None:
         report.error(f"{name} row {row}: {where} contains a NUL character (byte 0x00); "
                      "GTFS files are UTF-8 text without NUL")
         return None
+    if data.isascii():
+        return data
     try:
-        return data.decode("utf-8")
+        data.decode("utf-8")
     except UnicodeDecodeError as exc:
         row, col = _locate(data, exc.start)
         where = f"field '{col}'" if col else ("the header" if row == 1 else "a field")
         report.error(f"{name} row {row}: {where} has byte 0x{data[exc.start]:02X}, which is not "
                      "valid UTF-8; GTFS files must be UTF-8")
         return None
+    return data
 
 
-@dataclass
+# ---------------------------------------------------------------------------------------------
+# Reading: tables of text columns
+
+
+def _text_array(values: Sequence[str]) -> pa.ChunkedArray:
+    return pa.chunked_array([pa.array(list(values), type=pa.string())])
+
+
 class _Table:
-    name: str
-    df: pd.DataFrame  # known columns as text, plus "_row" (row number, header = 1)
-    header: tuple[str, ...]
-    empty_file: bool = False
+    """One file of the feed: its known columns as text, and the row number of every row.
 
-    def col(self, column: str) -> pd.Series:
-        if column in self.df.columns:
-            return self.df[column]
-        return pd.Series([""] * len(self.df), index=self.df.index, dtype=object)
+    Parameters
+    ----------
+    name : str
+        File name (``stop_times.txt``).
+    cols : dict of str to pyarrow.ChunkedArray
+        Known columns (first occurrence in the header), values stripped of whitespace.
+    rows : array of int
+        Row number of each row in the file (header = row 1).
+    header : tuple of str
+        The header's column names (stripped), known or not.
+    empty_file : bool
+        The file has no header.
+
+    A column is held as pyarrow text until a check asks for it; then as integer codes of its
+    distinct values (:meth:`codes`; the text is dropped, ``uniq[code]`` gives it back), which
+    checks read directly, through a rule applied to the distinct values (:meth:`per_value`) or
+    as a pandas Series sharing the distinct str objects (:meth:`col`). Results are cached in
+    ``cache``.
+    """
+
+    def __init__(self, name: str, cols: dict[str, pa.ChunkedArray], rows: np.ndarray,
+                 header: tuple[str, ...], empty_file: bool = False):
+        self.name = name
+        self.columns = tuple(cols)
+        self._text = dict(cols)
+        self.rows = np.asarray(rows, dtype=np.int64)
+        self.header = header
+        self.empty_file = empty_file
+        self.cache: dict[Any, Any] = {}
+
+    def __len__(self) -> int:
+        return len(self.rows)
 
     def has(self, column: str) -> bool:
-        return column in self.df.columns
+        return column in self.columns
+
+    def col(self, column: str) -> pd.Series:
+        """The column as a Series of str (all empty for a column the file does not have)."""
+        key = ("col", column)
+        if key not in self.cache:
+            idx, uniq = self.codes(column)
+            self.cache[key] = pd.Series(uniq[idx], dtype=object)
+        return self.cache[key]
+
+    def codes(self, column: str) -> tuple[np.ndarray, np.ndarray]:
+        """(code of each row's value, distinct values as an object array); ``uniq[code]`` is
+        the column."""
+        key = ("codes", column)
+        if key not in self.cache:
+            n = len(self)
+            a = self._text.pop(column, None)
+            if a is None or not n:
+                idx = np.zeros(n, dtype=np.int32)
+                uniq = np.array([""] if n else [], dtype=object)
+            else:
+                enc = [c for c in pc.dictionary_encode(a).chunks if len(c)]
+                if all(c.dictionary.equals(enc[0].dictionary) for c in enc[1:]):
+                    uniq_a = enc[0].dictionary
+                    idx = np.concatenate([c.indices.to_numpy(zero_copy_only=False) for c in enc])
+                else:  # chunks encoded against different dictionaries
+                    uniq_a = pc.unique(a)
+                    idx = pc.index_in(a, value_set=uniq_a).to_numpy(zero_copy_only=False)
+                uniq = uniq_a.to_numpy(zero_copy_only=False).astype(object, copy=False)
+                del a, enc
+            self.cache[key] = (idx, uniq)
+        return self.cache[key]
+
+    def per_value(self, column: str, rule: Callable[[pd.Series], Any]) -> Any:
+        """``rule`` (a function of a text Series, returning arrays or Series of its length, or a
+        tuple of them) applied to the distinct values of ``column`` and spread to every row."""
+        idx, uniq = self.codes(column)
+        out = rule(pd.Series(uniq, dtype=object))
+
+        def spread(v):
+            if isinstance(v, pd.Series):
+                return pd.Series(v.to_numpy()[idx])
+            return np.asarray(v)[idx]
+
+        return tuple(spread(v) for v in out) if isinstance(out, tuple) else spread(out)
+
+    def value(self, column: str, i: int) -> str:
+        """The value of ``column`` in row position ``i`` (empty for a missing column)."""
+        if column in self._text:
+            return self._text[column][int(i)].as_py()
+        if column not in self.columns:
+            return ""
+        idx, uniq = self.codes(column)
+        return uniq[idx[i]]
+
+    def row(self, i: int) -> dict[str, Any]:
+        """Row position ``i`` as a mapping column -> value, with ``"_row"`` its row number."""
+        out: dict[str, Any] = {c: self.value(c, i) for c in self.columns}
+        out["_row"] = int(self.rows[i])
+        return out
 
 
-def _parse_csv(name: str, text: str, report: _Report) -> _Table | None:
-    crlf = text.count("\r\n")
-    lf = text.count("\n") - crlf
-    cr = text.count("\r") - crlf
-    if sum(n > 0 for n in (crlf, lf, cr)) > 1:
-        report.warn(f"{name}: mixes line endings (CRLF {crlf}, LF {lf}, CR {cr}); read anyway")
-    reader = csv.reader(io.StringIO(text, newline=""))
-    try:
-        records = list(reader)
-    except csv.Error as exc:
-        report.error(f"{name} row {reader.line_num}: not valid CSV ({exc})")
-        return None
+def _empty(tab: _Table, column: str) -> np.ndarray:
+    idx, uniq = tab.codes(column)
+    return np.asarray(uniq == "", dtype=bool)[idx]
+
+
+def _times(tab: _Table, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """(seconds, bad-format mask) of a time column (:func:`_times_of`), cached."""
+    key = ("times", column)
+    if key not in tab.cache:
+        tab.cache[key] = tab.per_value(column, _times_of)
+    return tab.cache[key]
+
+
+def _dates(tab: _Table, column: str) -> tuple[pd.Series, np.ndarray]:
+    """(datetime64 Series, bad mask) of a date column (:func:`_dates_of`)."""
+    return tab.per_value(column, _dates_of)
+
+
+def _sequence(tab: _Table, distinct: bool = False) -> np.ndarray:
+    """stop_sequence as numbers (checked to be integers before), of every row or (``distinct``)
+    of each distinct text (``tab.codes("stop_sequence")[1]``)."""
+    key = ("sequence",)
+    if key not in tab.cache:
+        tab.cache[key] = pd.to_numeric(pd.Series(tab.codes("stop_sequence")[1],
+                                                 dtype=object)).to_numpy()
+    return tab.cache[key] if distinct else tab.cache[key][tab.codes("stop_sequence")[0]]
+
+
+def _stop_time_order(tab: _Table) -> tuple[np.ndarray, np.ndarray]:
+    """(positions of stop_times sorted by trip_id then stop_sequence (stable), the trip code of
+    each sorted row: equal codes, same trip)."""
+    key = ("order",)
+    if key not in tab.cache:
+        idx, uniq = tab.codes("trip_id")
+        rank = np.empty(len(uniq), dtype=np.int32 if len(uniq) < 2**31 else np.int64)
+        rank[np.argsort(uniq, kind="stable")] = np.arange(len(uniq))  # str order, as pandas
+        trip = rank[idx]
+        seq_idx, _ = tab.codes("stop_sequence")
+        values, seq_rank = np.unique(_sequence(tab, distinct=True), return_inverse=True)
+        if len(uniq) * max(len(values), 1) < 2**62:  # one integer key, one stable sort
+            sort_key = trip.astype(np.int64)
+            sort_key *= len(values)
+            sort_key += seq_rank.reshape(-1).astype(np.int64)[seq_idx]
+            order = np.argsort(sort_key, kind="stable")
+            del sort_key
+        else:
+            order = np.lexsort((_sequence(tab), trip))
+        tab.cache[key] = (order, trip[order])
+    return tab.cache[key]
+
+
+def _sorted_times(tab: _Table) -> tuple[np.ndarray, np.ndarray]:
+    """(arrival, departure) [s] of stop_times in :func:`_stop_time_order`; the times in file
+    order are then dropped from the cache."""
+    key = ("sorted_times",)
+    if key not in tab.cache:
+        order, _ = _stop_time_order(tab)
+        tab.cache[key] = tuple(_times(tab, c)[0][order] for c in ("arrival_time",
+                                                                  "departure_time"))
+        for c in ("arrival_time", "departure_time"):
+            tab.cache.pop(("times", c), None)
+    return tab.cache[key]
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading: CSV
+
+_PY_WHITESPACE = ("\t\n\x0b\x0c\r\x1c\x1d\x1e\x1f \x85\xa0\u1680\u2000\u2001\u2002\u2003\u2004"
+                  "\u2005\u2006\u2007\u2008\u2009\u200a\u2028\u2029\u202f\u205f\u3000")
+"""The characters ``str.strip()`` removes (``str.isspace``); tests/test_gtfs_scale.py checks."""
+_NOT_WHITESPACE = "\u180e\u200b\u200c\u200d\u2060\ufeff\x1b\x7f\xad\x00\x01"
+
+
+@functools.cache
+def _arrow_strips_like_python() -> bool:
+    """Does pyarrow's utf8_trim_whitespace remove exactly the characters str.strip removes?"""
+    probe = pa.array([c + "x" + c for c in _PY_WHITESPACE + _NOT_WHITESPACE])
+    return pc.utf8_trim_whitespace(probe).to_pylist() == [s.strip() for s in probe.to_pylist()]
+
+
+def _python_strip(a: pa.ChunkedArray) -> pa.ChunkedArray:
+    """str.strip of every value (of each distinct value, spread back)."""
+    uniq = pc.unique(a)
+    clean = pa.array([v.strip() for v in uniq.to_pylist()], type=pa.string())
+    return pa.chunked_array([clean.take(pc.index_in(a, value_set=uniq))])
+
+
+def _stripper(data: bytes) -> Callable[[pa.ChunkedArray], pa.ChunkedArray]:
+    """A function removing surrounding whitespace from text columns, as ``str.strip()`` does."""
+    if data.isascii() and not any(b in data for b in (b"\x1c", b"\x1d", b"\x1e", b"\x1f")):
+        return pc.ascii_trim_whitespace  # ASCII whitespace of str.strip but \x1c-\x1f
+    if _arrow_strips_like_python():
+        return pc.utf8_trim_whitespace
+    return _python_strip
+
+
+def _header(name: str, raw_header: list[str], report: _Report) -> tuple[list[str], list[int]]:
+    """Header checks; (column names stripped, positions of the known columns kept)."""
     known = _KNOWN_COLUMNS[name]
-    if not records or not any(c.strip() for c in records[0]):
-        if len(records) > 1:
-            report.error(f"{name} row 1: header row is empty")
-            return None
-        return _Table(name, pd.DataFrame({"_row": pd.Series([], dtype=np.int64)}), (), True)
-    raw_header = records[0]
     header = [h.strip() for h in raw_header]
     changed = [r for r, h in zip(raw_header, header) if r != h]
     if changed:
@@ -374,6 +598,245 @@ def _parse_csv(name: str, text: str, report: _Report) -> _Table | None:
     if "" in header:
         report.warn(f"{name}: {_n(header.count(''), 'column')} without a name in the header; "
                     "ignored")
+    keep = [i for i, h in enumerate(header) if h in known and header.index(h) == i]
+    return header, keep
+
+
+def _row_warnings(name: str, n: int, blank: Sequence[int], short: Sequence[int],
+                  long_empty: Sequence[int], report: _Report) -> None:
+    if len(blank):
+        report.warn(f"{name}: {_n(len(blank), 'blank row')} ignored (first: row {blank[0]})")
+    if len(short):
+        report.warn(f"{name}: {_n(len(short), 'row')} with fewer cells than the header's {n} "
+                    f"columns (first: row {short[0]}); the missing cells are read as empty")
+    if len(long_empty):
+        report.warn(f"{name}: {_n(len(long_empty), 'row')} with empty cells beyond the header's "
+                    f"{n} columns (first: row {long_empty[0]}); ignored")
+
+
+def _parse_csv(name: str, data: bytes, report: _Report) -> _Table | None:
+    """A checked file (bytes, UTF-8, no BOM) as a table of text columns, or None (reported).
+
+    pyarrow.csv parses it when its rows map one to one to lines (:func:`_arrow_records`);
+    otherwise the ``csv`` module does (:func:`_parse_text`). Both give the same table, warnings
+    and errors.
+    """
+    cr = data.count(b"\r")
+    crlf = data.count(b"\r\n") if cr else 0
+    lf = data.count(b"\n") - crlf
+    cr -= crlf
+    if sum(n > 0 for n in (crlf, lf, cr)) > 1:
+        report.warn(f"{name}: mixes line endings (CRLF {crlf}, LF {lf}, CR {cr}); read anyway")
+    got = _arrow_records(data, crlf + lf + cr)
+    if got is None:
+        return _parse_text(name, data.decode("utf-8"), report)
+    raw_header, body, body_rows, ragged, empty_lines = got
+    header, keep = _header(name, raw_header, report)
+    n = len(header)
+    blank = list(empty_lines)
+    short: list[int] = []
+    long_empty: list[int] = []
+    kept_rows: list[int] = []
+    kept_cells: list[list[str]] = []
+    for row_no, rec in ragged:
+        if not any(c.strip() for c in rec):
+            blank.append(row_no)
+            continue
+        if len(rec) < n:
+            short.append(row_no)
+            rec = rec + [""] * (n - len(rec))
+        elif len(rec) > n:
+            extra = [c for c in rec[n:] if c.strip()]
+            if extra:
+                report.error(f"{name} row {row_no}: {len(rec)} cells but the header has {n} "
+                             f"columns (extra cell '{extra[0]}')")
+                continue
+            long_empty.append(row_no)
+            rec = rec[:n]
+        kept_rows.append(row_no)
+        kept_cells.append(rec)
+    cols = [body.column(i) for i in range(n)]
+    rows = body_rows
+    if kept_rows:  # ragged rows back in file order
+        rows = np.concatenate([body_rows, np.asarray(kept_rows, dtype=np.int64)])
+        order = pa.array(np.argsort(rows, kind="stable"))
+        rows = rows[order.to_numpy()]
+        cols = [pa.chunked_array(c.chunks + [pa.array([r[i] for r in kept_cells], pa.string())],
+                                 type=pa.string()).take(order) for i, c in enumerate(cols)]
+    strip = _stripper(data)
+
+    def blank_of(c: pa.ChunkedArray) -> np.ndarray:
+        return pc.equal(pc.binary_length(strip(c)), 0).to_numpy(zero_copy_only=False)
+
+    # rows whose cells are all empty or whitespace are blank rows, as in csv's reading
+    cand = np.flatnonzero(blank_of(cols[0])) if len(rows) else np.zeros(0, dtype=np.int64)
+    for c in cols[1:]:
+        if not len(cand):
+            break
+        cand = cand[blank_of(c.take(pa.array(cand)))]
+    if len(cand):
+        blank += rows[cand].tolist()
+        keep_pos = pa.array(np.flatnonzero(~np.isin(np.arange(len(rows)), cand)))
+        rows = rows[keep_pos.to_numpy()]
+        cols = [c.take(keep_pos) if i in keep else c for i, c in enumerate(cols)]
+    blank.sort()
+    _row_warnings(name, n, blank, short, long_empty, report)
+    out: dict[str, pa.ChunkedArray] = {}
+    stripped = 0
+    for i in keep:
+        raw = cols[i]
+        clean = strip(raw)
+        changed = int(pc.sum(pc.not_equal(pc.binary_length(clean), pc.binary_length(raw)))
+                      .as_py() or 0)
+        stripped += changed
+        out[header[i]] = clean if changed else raw
+    if stripped:
+        report.warn(f"{name}: {_n(stripped, 'value')} with surrounding whitespace read without it")
+    return _Table(name, out, rows, tuple(header))
+
+
+def _arrow_records(data: bytes, n_terminators: int):
+    """The records of a CSV file parsed by pyarrow, or None where only ``csv`` is exact.
+
+    Returns
+    -------
+    None, or a tuple
+        raw_header (cells of row 1), body (pyarrow Table of the rows with as many cells as the
+        header, text columns), body_rows (their row numbers), ragged (row number and cells of
+        each other row, parsed by ``csv``, in file order), empty_lines (row numbers of empty
+        lines). None (so the ``csv`` module reads the file) for an empty file, a first line that
+        is blank or not the whole header, a record spanning lines, a field longer than
+        ``csv.field_size_limit()``, or any parse error.
+    """
+    if not data or data[:1] in (b"\n", b"\r"):
+        return None
+    ends = [p for p in (data.find(b"\n"), data.find(b"\r")) if p >= 0]
+    first = data[:min(ends)] if ends else data
+    try:
+        raw_header = next(csv.reader([first.decode("utf-8")]))
+    except (csv.Error, StopIteration):
+        return None
+    n = len(raw_header)
+    if not any(c.strip() for c in raw_header):
+        return None
+    names = [f"c{i}" for i in range(n)]
+    ragged: list[tuple[int | None, str]] = []
+
+    def keep_ragged(row) -> str:
+        ragged.append((row.number, row.text))
+        return "skip"
+
+    def read(threads: bool) -> pa.Table:
+        return pacsv.read_csv(
+            pa.BufferReader(data),
+            read_options=pacsv.ReadOptions(column_names=names, use_threads=threads),
+            parse_options=pacsv.ParseOptions(newlines_in_values=True,
+                                             invalid_row_handler=keep_ragged),
+            convert_options=pacsv.ConvertOptions(column_types=dict.fromkeys(names, pa.string()),
+                                                 strings_can_be_null=False,
+                                                 quoted_strings_can_be_null=False))
+
+    try:
+        t = read(True)
+        if ragged:  # row numbers of invalid rows are known only to a single-threaded read
+            ragged.clear()
+            t = read(False)
+    except (pa.ArrowException, ValueError):
+        return None
+    if t.num_rows < 1 or [t.column(i)[0].as_py() for i in range(n)] != raw_header:
+        return None
+    limit = csv.field_size_limit()
+    quoted = b'"' in data  # only a quoted value can hold a line break
+    for i in range(n):
+        c = t.column(i)
+        if (pc.max(pc.binary_length(c)).as_py() or 0) > limit:
+            return None
+        if quoted and pc.any(pc.match_substring_regex(c, r"[\r\n]")).as_py():
+            return None  # csv's row numbers count records, not lines
+    n_records = t.num_rows + len(ragged)  # header included; empty lines are not records
+    n_lines = n_terminators + (0 if data[-1:] in (b"\n", b"\r") else 1)
+    tail = 0  # line ends closing the file
+    while data[len(data) - tail - 1] in (10, 13):
+        tail += 1
+    tail_lines = 0  # empty lines at the end
+    if tail:
+        end = data[-tail:]
+        tail_lines = end.count(b"\n") + end.count(b"\r") - end.count(b"\r\n") - 1
+    if n_records == n_lines - tail_lines:
+        line_no = np.arange(1, n_records + 1, dtype=np.int64)
+        empty_lines = np.arange(n_records + 1, n_lines + 1, dtype=np.int64)
+    else:
+        line_no, empty_lines = _line_numbers(data)
+        if len(line_no) != n_records:  # a record spans lines: csv's row numbers differ
+            return None
+    body = t.slice(1)
+    if not ragged:
+        return raw_header, body, line_no[1:], [], empty_lines.tolist()
+    if any(num is None or num < 2 or num > n_records for num, _ in ragged):
+        return None
+    rag_pos = np.array([num - 1 for num, _ in ragged], dtype=np.int64)  # record index
+    is_body = np.ones(n_records, dtype=bool)
+    is_body[0] = False
+    is_body[rag_pos] = False
+    if int(is_body.sum()) != body.num_rows:
+        return None
+    rag_lines = line_no[rag_pos]
+    texts = [text for _, text in ragged]
+    if any('"' in text for text in texts):  # parse csv's line, not pyarrow's copy of the row
+        starts, _ = _lines(data)
+        bounds = np.append(starts, len(data))
+        texts = [data[bounds[k - 1]:bounds[k]].decode("utf-8") for k in rag_lines]
+    cells = []
+    try:
+        for text in texts:
+            cells.append(next(csv.reader(io.StringIO(text, newline=""))))
+    except (csv.Error, StopIteration):
+        return None
+    if any("\n" in c or "\r" in c for rec in cells for c in rec):
+        return None  # a record running to the end of the file inside quotes
+    rag = sorted(zip(rag_lines.tolist(), cells), key=lambda x: x[0])
+    return raw_header, body, line_no[is_body], rag, empty_lines.tolist()
+
+
+def _lines(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(start, end) byte offsets of every line (end: where its line end starts); CRLF, LF and CR
+    end lines, as in the ``csv`` module."""
+    b = np.frombuffer(data, dtype=np.uint8)
+    is_n = b == 10
+    is_r = b == 13
+    lone_r = is_r.copy()
+    lone_r[:-1] &= ~is_n[1:]
+    last = np.flatnonzero(is_n | lone_r)  # last byte of each line end
+    del is_n, is_r, lone_r
+    crlf = (b[last] == 10) & (last > 0) & (b[np.maximum(last - 1, 0)] == 13)
+    starts = np.concatenate([[0], last + 1])
+    ends = np.concatenate([last - crlf, [len(b)]])
+    if starts[-1] == len(b):  # no line after a final line end
+        starts, ends = starts[:-1], ends[:-1]
+    return starts, ends
+
+
+def _line_numbers(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(numbers of the non-empty lines, numbers of the empty lines)."""
+    starts, ends = _lines(data)
+    full = ends > starts
+    return np.flatnonzero(full) + 1, np.flatnonzero(~full) + 1
+
+
+def _parse_text(name: str, text: str, report: _Report) -> _Table | None:
+    """The ``csv`` module's reading of a file (see :func:`_parse_csv`)."""
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        records = list(reader)
+    except csv.Error as exc:
+        report.error(f"{name} row {reader.line_num}: not valid CSV ({exc})")
+        return None
+    if not records or not any(c.strip() for c in records[0]):
+        if len(records) > 1:
+            report.error(f"{name} row 1: header row is empty")
+            return None
+        return _Table(name, {}, np.zeros(0, dtype=np.int64), (), True)
+    header, keep = _header(name, records[0], report)
     n = len(header)
     rows: list[list[str]] = []
     row_numbers: list[int] = []
@@ -397,28 +860,18 @@ def _parse_csv(name: str, text: str, report: _Report) -> _Table | None:
             rec = rec[:n]
         rows.append(rec)
         row_numbers.append(row_no)
-    if blank:
-        report.warn(f"{name}: {_n(len(blank), 'blank row')} ignored (first: row {blank[0]})")
-    if short:
-        report.warn(f"{name}: {_n(len(short), 'row')} with fewer cells than the header's {n} "
-                    f"columns (first: row {short[0]}); the missing cells are read as empty")
-    if long_empty:
-        report.warn(f"{name}: {_n(len(long_empty), 'row')} with empty cells beyond the header's "
-                    f"{n} columns (first: row {long_empty[0]}); ignored")
-    keep = [i for i, h in enumerate(header) if h in known and header.index(h) == i]
+    _row_warnings(name, n, blank, short, long_empty, report)
     arr = np.array(rows, dtype=object).reshape(len(rows), n) if rows else np.empty((0, n), object)
-    data: dict[str, Any] = {}
+    data: dict[str, pa.ChunkedArray] = {}
     stripped = 0
     for i in keep:
         raw = pd.Series(arr[:, i], dtype=object)
         clean = raw.str.strip() if len(raw) else raw
         stripped += int((clean != raw).sum()) if len(raw) else 0
-        data[header[i]] = clean
+        data[header[i]] = _text_array(clean.tolist())
     if stripped:
         report.warn(f"{name}: {_n(stripped, 'value')} with surrounding whitespace read without it")
-    df = pd.DataFrame(data)
-    df["_row"] = np.asarray(row_numbers, dtype=np.int64)
-    return _Table(name, df, tuple(header))
+    return _Table(name, data, np.asarray(row_numbers, dtype=np.int64), tuple(header))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -433,19 +886,20 @@ def _flag(report: _Report, tab: _Table, column: str, bad: np.ndarray | pd.Series
     if not len(idx):
         return
     i = idx[0]
-    value = tab.col(column).iat[i]
+    value = tab.value(column, i)
     more = f" ({_n(len(idx) - 1, 'more row')} like this)" if len(idx) > 1 else ""
-    report.error(f"{tab.name} row {tab.df['_row'].iat[i]}: field '{column}' is {_shown(value)}; "
+    report.error(f"{tab.name} row {tab.rows[i]}: field '{column}' is {_shown(value)}; "
                  f"expected {expected}{more}")
 
 
-def _flag_row(report: _Report, tab: _Table, bad: np.ndarray | pd.Series, message) -> None:
+def _flag_row(report: _Report, tab: _Table, bad: np.ndarray | pd.Series,
+              message: Callable[[dict[str, Any]], str]) -> None:
     """Report the first bad row with a message built from that row (a callable of the row)."""
     bad = np.asarray(bad, dtype=bool)
     idx = np.flatnonzero(bad)
     if not len(idx):
         return
-    row = tab.df.iloc[idx[0]]
+    row = tab.row(idx[0])
     more = f" ({_n(len(idx) - 1, 'more row')} like this)" if len(idx) > 1 else ""
     report.error(f"{tab.name} row {row['_row']}: {message(row)}{more}")
 
@@ -453,19 +907,25 @@ def _flag_row(report: _Report, tab: _Table, bad: np.ndarray | pd.Series, message
 def _required_values(report: _Report, tab: _Table, columns: Iterable[str]) -> None:
     for c in columns:
         if tab.has(c):
-            _flag(report, tab, c, tab.col(c) == "", f"a value; {c} is required")
+            _flag(report, tab, c, _empty(tab, c), f"a value; {c} is required")
 
 
 def _unique(report: _Report, tab: _Table, columns: Sequence[str], what: str) -> None:
     cols = list(columns)
-    dup = tab.df.duplicated(cols, keep=False).to_numpy()
-    later = tab.df.duplicated(cols, keep="first").to_numpy()
+    key = np.zeros(len(tab), dtype=np.int64)
+    size = 1
+    for c in cols:
+        idx, uniq = tab.codes(c)
+        key = key * max(len(uniq), 1) + idx
+        size *= max(len(uniq), 1)
+    if size <= 4 * len(tab) + 2**20 and (not len(key) or np.bincount(key).max() < 2):
+        return  # every key once (counted in a table of all possible keys)
+    later = pd.Series(key).duplicated(keep="first").to_numpy()
     idx = np.flatnonzero(later)
     if not len(idx):
         return
-    row = tab.df.iloc[idx[0]]
-    same = dup & (tab.df[cols] == row[cols]).all(axis=1).to_numpy()
-    first_row = tab.df["_row"].to_numpy()[np.flatnonzero(same)[0]]
+    row = tab.row(idx[0])
+    first_row = tab.rows[np.flatnonzero(key == key[idx[0]])[0]]
     value = ", ".join(f"{c} '{row[c]}'" for c in cols)
     more = f" ({_n(len(idx) - 1, 'more duplicate')})" if len(idx) > 1 else ""
     report.error(f"{tab.name} row {row['_row']}: {value} already appears at row {first_row}; "
@@ -474,33 +934,37 @@ def _unique(report: _Report, tab: _Table, columns: Sequence[str], what: str) -> 
 
 def _references(report: _Report, tab: _Table, column: str, valid: set[str], target: str,
                 allow_empty: bool = True) -> None:
-    s = tab.col(column)
-    bad = ~s.isin(valid)
-    if allow_empty:
-        bad &= s != ""
-    _flag(report, tab, column, bad, f"an id defined in {target}")
+    def bad_of(s: pd.Series) -> np.ndarray:
+        bad = ~s.isin(valid)
+        if allow_empty:
+            bad &= s != ""
+        return bad.to_numpy()
+
+    _flag(report, tab, column, tab.per_value(column, bad_of), f"an id defined in {target}")
+
+
+_INT64_MAX = 2 ** 63 - 1
+
+
+def _over_int64(s: pd.Series) -> np.ndarray:
+    """Mask of the integer texts of a Series too large for a 64-bit integer."""
+    return np.array([bool(re.fullmatch(_INT_RE, v)) and int(v) > _INT64_MAX for v in s],
+                    dtype=bool)
 
 
 def _int_in(report: _Report, tab: _Table, column: str, allowed: Iterable[int] | None,
             expected: str, allow_empty: bool) -> None:
-    s = tab.col(column)
-    ok_fmt = s.str.fullmatch(_INT_RE).fillna(False).to_numpy(dtype=bool)
-    bad = ~ok_fmt
-    if allowed is not None:
-        allowed = set(allowed)
-        vals = pd.to_numeric(s.where(ok_fmt, None), errors="coerce")
-        bad |= ok_fmt & ~vals.isin(allowed).to_numpy()
-    if allow_empty:
-        bad &= (s != "").to_numpy()
-    _flag(report, tab, column, bad, expected)
+    allowed = None if allowed is None else set(allowed)
+    _flag(report, tab, column, tab.per_value(column, lambda s: _int_bad(s, allowed, allow_empty)),
+          expected)
 
 
 def _check_agency(report: _Report, t: _Table) -> set[str]:
     _required_values(report, t, _REQUIRED_COLUMNS["agency.txt"])
-    if len(t.df) > 1:
+    if len(t) > 1:
         if not t.has("agency_id"):
             report.error("agency.txt: column 'agency_id' is missing; it is required when the feed "
-                         f"has more than one agency ({len(t.df)} rows)")
+                         f"has more than one agency ({len(t)} rows)")
         else:
             _flag(report, t, "agency_id", t.col("agency_id") == "",
                   "a value; agency_id is required when the feed has more than one agency")
@@ -561,7 +1025,7 @@ def _check_calendar(report: _Report, t: _Table) -> None:
         _int_in(report, t, d, (0, 1), "0 or 1", False)
     parsed = {}
     for c in ("start_date", "end_date"):
-        parsed[c], bad = _dates(t.col(c))
+        parsed[c], bad = _dates(t, c)
         _flag(report, t, c, bad, "YYYYMMDD")
     order = (parsed["end_date"] < parsed["start_date"]).to_numpy()
     _flag_row(report, t, order, lambda r: f"end_date '{r['end_date']}' is before start_date "
@@ -570,7 +1034,7 @@ def _check_calendar(report: _Report, t: _Table) -> None:
 
 def _check_calendar_dates(report: _Report, t: _Table) -> None:
     _required_values(report, t, ["service_id"])
-    _, bad = _dates(t.col("date"))
+    _, bad = _dates(t, "date")
     _flag(report, t, "date", bad, "YYYYMMDD")
     _int_in(report, t, "exception_type", (1, 2), "1 (service added) or 2 (service removed)", False)
     _unique(report, t, ["service_id", "date"], "(service_id, date)")
@@ -587,47 +1051,51 @@ def _check_trips(report: _Report, t: _Table, routes: set[str], services: set[str
 def _check_stop_times(report: _Report, t: _Table, trips: set[str], stops: _Table) -> None:
     _required_values(report, t, ["trip_id", "stop_id", "stop_sequence"])
     _int_in(report, t, "stop_sequence", None, "a non-negative integer", True)
+    _flag(report, t, "stop_sequence", t.per_value("stop_sequence", _over_int64),
+          f"a non-negative integer up to {_INT64_MAX}")
     _references(report, t, "trip_id", trips, "trips.txt (trip_id)")
     _references(report, t, "stop_id", set(stops.col("stop_id")), "stops.txt (stop_id)")
     lt = dict(zip(stops.col("stop_id"), stops.col("location_type").replace("", "0")))
-    station = t.col("stop_id").map(lt).isin(["1", "2", "3"]).to_numpy()
+    station = t.per_value("stop_id", lambda s: s.map(lt).isin(["1", "2", "3"]).to_numpy())
     _flag(report, t, "stop_id", station,
           "a stop or platform (location_type 0 or 4), not a station, entrance or node")
     for c in ("arrival_time", "departure_time"):
-        _, bad = _times(t.col(c))
+        _, bad = _times(t, c)
         _flag(report, t, c, bad, "HH:MM:SS")
     _unique(report, t, ["trip_id", "stop_sequence"], "(trip_id, stop_sequence)")
 
 
 def _check_stop_time_order(report: _Report, t: _Table) -> None:
     """Both times or neither, departure after arrival, timed ends, times not decreasing."""
-    arr_s = t.col("arrival_time")
-    dep_s = t.col("departure_time")
-    has_a = (arr_s != "").to_numpy()
-    has_d = (dep_s != "").to_numpy()
+    has_a = ~_empty(t, "arrival_time")
+    has_d = ~_empty(t, "departure_time")
     _flag_row(report, t, has_a & ~has_d, lambda r: f"field 'departure_time' is empty but "
               f"arrival_time is '{r['arrival_time']}'; give both times or neither")
     _flag_row(report, t, has_d & ~has_a, lambda r: f"field 'arrival_time' is empty but "
               f"departure_time is '{r['departure_time']}'; give both times or neither")
-    arr, _ = _times(arr_s)
-    dep, _ = _times(dep_s)
+    arr, _ = _times(t, "arrival_time")
+    dep, _ = _times(t, "departure_time")
     _flag_row(report, t, dep < arr, lambda r: f"departure_time '{r['departure_time']}' is before "
               f"arrival_time '{r['arrival_time']}'")
-    df = pd.DataFrame({"trip_id": t.col("trip_id").to_numpy(),
-                       "seq": pd.to_numeric(t.col("stop_sequence")).to_numpy(),
-                       "arr": arr, "dep": dep, "pos": np.arange(len(t.df))})
-    df = df.sort_values(["trip_id", "seq"], kind="stable")
-    ends = np.zeros(len(t.df), dtype=bool)
-    for keep in ("first", "last"):
-        end = df.drop_duplicates("trip_id", keep=keep)
-        ends[end["pos"].to_numpy()[np.isnan(end["arr"].to_numpy()) | np.isnan(end["dep"].to_numpy())]] = True
+    del arr, dep
+    order, trip = _stop_time_order(t)  # sorted by trip_id, stop_sequence
+    a, d = _sorted_times(t)
+    new_trip = np.ones(len(trip), dtype=bool)
+    new_trip[1:] = trip[1:] != trip[:-1]
+    last = np.ones(len(trip), dtype=bool)
+    last[:-1] = new_trip[1:]
+    untimed = np.isnan(a) | np.isnan(d)
+    ends = np.zeros(len(t), dtype=bool)
+    ends[order[(new_trip | last) & untimed]] = True
     _flag_row(report, t, ends, lambda r: f"trip '{r['trip_id']}' has no arrival_time/"
               f"departure_time at stop_sequence {r['stop_sequence']}; the first and last stops of "
               "a trip must be timed")
-    timed = df[np.isfinite(df["arr"].to_numpy()) & np.isfinite(df["dep"].to_numpy())]
-    prev = timed.groupby("trip_id", sort=False)["dep"].shift()
-    back = np.zeros(len(t.df), dtype=bool)
-    back[timed["pos"].to_numpy()[(timed["arr"] < prev).to_numpy()]] = True
+    pos = np.flatnonzero(~untimed)  # timed stops; each compared with the previous one
+    del untimed, new_trip, last, ends
+    back_t = np.zeros(len(pos), dtype=bool)
+    back_t[1:] = (trip[pos[1:]] == trip[pos[:-1]]) & (a[pos[1:]] < d[pos[:-1]])
+    back = np.zeros(len(t), dtype=bool)
+    back[order[pos[back_t]]] = True
     _flag_row(report, t, back, lambda r: f"trip '{r['trip_id']}' arrives at stop_sequence "
               f"{r['stop_sequence']} at '{r['arrival_time']}', before it left the previous timed "
               "stop; times must not decrease along stop_sequence")
@@ -636,8 +1104,8 @@ def _check_stop_time_order(report: _Report, t: _Table) -> None:
 def _check_frequencies(report: _Report, t: _Table, trips: set[str]) -> None:
     _required_values(report, t, ["trip_id", "start_time", "end_time", "headway_secs"])
     _references(report, t, "trip_id", trips, "trips.txt (trip_id)")
-    s0, bad0 = _times(t.col("start_time"))
-    s1, bad1 = _times(t.col("end_time"))
+    s0, bad0 = _times(t, "start_time")
+    s1, bad1 = _times(t, "end_time")
     _flag(report, t, "start_time", bad0, "HH:MM:SS")
     _flag(report, t, "end_time", bad1, "HH:MM:SS")
     hw = t.col("headway_secs")
@@ -649,14 +1117,14 @@ def _check_frequencies(report: _Report, t: _Table, trips: set[str]) -> None:
     _flag_row(report, t, s1 <= s0, lambda r: f"end_time '{r['end_time']}' is not after "
               f"start_time '{r['start_time']}'")
     df = pd.DataFrame({"trip_id": t.col("trip_id").to_numpy(), "s0": s0, "s1": s1,
-                       "pos": np.arange(len(t.df)), "row": t.df["_row"].to_numpy()})
+                       "pos": np.arange(len(t)), "row": t.rows})
     df = df.dropna().sort_values(["trip_id", "s0"], kind="stable")
     prev_end = df.groupby("trip_id", sort=False)["s1"].shift()
     prev_row = df.groupby("trip_id", sort=False)["row"].shift()
     over = (df["s0"] < prev_end).to_numpy()
     if over.any():
         i = np.flatnonzero(over)[0]
-        r = t.df.iloc[df["pos"].iat[i]]
+        r = t.row(df["pos"].iat[i])
         report.error(f"frequencies.txt row {r['_row']}: the window {r['start_time']}-"
                      f"{r['end_time']} of trip '{r['trip_id']}' overlaps the window at row "
                      f"{int(prev_row.iat[i])}; frequency windows of a trip must not overlap")
@@ -741,6 +1209,7 @@ def read_feed(path: str | Path) -> Feed:
     for name in nested:
         report.warn(f"{name}: in a subfolder; ignored (GTFS files sit at the root)")
 
+    has_calendar = "calendar.txt" in members or "calendar_dates.txt" in members
     tables: dict[str, _Table] = {}
     for name in _REQUIRED_FILES + _OPTIONAL_FILES:
         if name not in members:
@@ -750,10 +1219,11 @@ def read_feed(path: str | Path) -> Feed:
                              + (f" (found '{hint[0]}' in a subfolder; GTFS files must be at the "
                                 "root)" if hint else ""))
             continue
-        text = _decode(name, members[name], report)
-        if text is None:
+        data = _decode(name, members.pop(name), report)  # the bytes are dropped once parsed
+        if data is None:
             continue
-        tab = _parse_csv(name, text, report)
+        tab = _parse_csv(name, data, report)
+        del data
         if tab is None:
             continue
         if tab.empty_file:
@@ -763,7 +1233,6 @@ def read_feed(path: str | Path) -> Feed:
                 report.warn(f"{name} is empty; ignored")
             continue
         tables[name] = tab
-    has_calendar = "calendar.txt" in members or "calendar_dates.txt" in members
     if not has_calendar:
         report.error("required file calendar.txt is missing (and there is no calendar_dates.txt); "
                      "one of them must define the service dates")
@@ -783,7 +1252,7 @@ def read_feed(path: str | Path) -> Feed:
     freq = tables.get("frequencies.txt")
     agencies = _check_agency(report, tables["agency.txt"])
     _check_stops(report, tables["stops.txt"])
-    _check_routes(report, tables["routes.txt"], agencies, len(tables["agency.txt"].df))
+    _check_routes(report, tables["routes.txt"], agencies, len(tables["agency.txt"]))
     if cal is not None:
         _check_calendar(report, cal)
     if cdates is not None:
@@ -825,14 +1294,16 @@ def _build(source: str, tables: dict[str, _Table], report: _Report) -> Feed:
                                           ).astype("Int64")
 
     st_t = tables["stop_times.txt"]
-    arr, _ = _times(st_t.col("arrival_time"))
-    dep, _ = _times(st_t.col("departure_time"))
-    stop_times = pd.DataFrame({
-        "trip_id": st_t.col("trip_id").to_numpy(),
-        "stop_id": st_t.col("stop_id").to_numpy(),
-        "stop_sequence": pd.to_numeric(st_t.col("stop_sequence")).to_numpy(dtype=np.int64),
+    order, _ = _stop_time_order(st_t)  # by trip_id, then stop_sequence as a number (stable)
+    arr, dep = _sorted_times(st_t)
+    trip_code, trip_ids = st_t.codes("trip_id")
+    stop_code, stop_ids = st_t.codes("stop_id")
+    stop_times = pd.DataFrame({  # ids as the distinct str objects: 8 bytes a row
+        "trip_id": trip_ids[trip_code[order]],
+        "stop_id": stop_ids[stop_code[order]],
+        "stop_sequence": pd.Series(_sequence(st_t)[order]).to_numpy(dtype=np.int64),
         "arrival_s": arr, "departure_s": dep,
-    }).sort_values(["trip_id", "stop_sequence"], kind="stable").reset_index(drop=True)
+    }, copy=False)  # no copy into 2-D blocks
 
     calendar = df("calendar.txt", ["service_id", *WEEKDAYS, "start_date", "end_date"])
     for d in WEEKDAYS:
@@ -853,20 +1324,21 @@ def _build(source: str, tables: dict[str, _Table], report: _Report) -> Feed:
     else:
         frequencies = pd.DataFrame({
             "trip_id": fr_t.col("trip_id").to_numpy(),
-            "start_s": _times(fr_t.col("start_time"))[0],
-            "end_s": _times(fr_t.col("end_time"))[0],
+            "start_s": _times(fr_t, "start_time")[0],
+            "end_s": _times(fr_t, "end_time")[0],
             "headway_s": pd.to_numeric(fr_t.col("headway_secs")).to_numpy(dtype=np.int64),
             "exact_times": pd.to_numeric(fr_t.col("exact_times").replace("", "0"))
             .to_numpy(dtype=np.int64),
         })
 
-    untimed = sorted(set(trips["trip_id"]) - set(stop_times["trip_id"]))
+    untimed = sorted(set(trips["trip_id"]) - set(trip_ids))
     if untimed:
         report.warn(f"trips.txt: {_n(len(untimed), 'trip')} without stop_times, not counted "
                     f"(first: '{untimed[0]}')")
     agency = df("agency.txt", ["agency_id", "agency_name", "agency_url", "agency_timezone"])
     return Feed(source, agency, stops, routes, trips, stop_times, calendar, cdates, frequencies,
                 tuple(report.warnings))
+
 
 
 def as_feed(feed_or_path: Feed | str | Path) -> Feed:
