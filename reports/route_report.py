@@ -963,8 +963,7 @@ def provenance_section(doc: Story, r: ReportContext, heading: str | None = None,
     doc.h2("Parameters")
     if i.parameters:
         rows = [[doc.cell("Parameter", True), doc.cell("Value (JSON)", True)]]
-        for k in sorted(i.parameters):
-            v = json.dumps(i.parameters[k], sort_keys=True, separators=(", ", ": "))
+        for k, v in _parameter_rows(i.parameters):
             rows.append([doc.cell(k), Paragraph(escape(v), doc.st["mono"])])
         doc.story.append(doc.table(rows, [38 * mm, TEXT_WIDTH - 38 * mm],
                                      align_right_from=None))
@@ -978,6 +977,29 @@ def provenance_section(doc: Story, r: ReportContext, heading: str | None = None,
             rows.append([name, str(r.data.row_counts.get(name, 0)), doc.cell(part)])
         doc.story.append(doc.table(rows, [28 * mm, 18 * mm, TEXT_WIDTH - 46 * mm],
                                      left_cols=(2,)))
+
+
+PARAMETER_CELL_CHARS = 1200
+"""Longest JSON text in one cell of the parameters table: a table cell cannot break across
+pages, so a longer value (a long route's segments) is continued in the next rows."""
+
+
+def _parameter_rows(parameters: dict) -> list[tuple[str, str]]:
+    """(name, JSON text) rows of the parameters table: a list is one row per element
+    (``segments[12]``), and text longer than :data:`PARAMETER_CELL_CHARS` goes on in rows
+    named ``(cont.)``."""
+    rows = []
+    for k in sorted(parameters):
+        v = parameters[k]
+        items = ([(f"{k}[{j}]", x) for j, x in enumerate(v)]
+                 if isinstance(v, list) and v and len(json.dumps(v)) > PARAMETER_CELL_CHARS
+                 else [(k, v)])
+        for name, x in items:
+            text = json.dumps(x, sort_keys=True, separators=(", ", ": "))
+            for j in range(0, max(len(text), 1), PARAMETER_CELL_CHARS):
+                rows.append((name if j == 0 else f"{name} (cont.)",
+                             text[j:j + PARAMETER_CELL_CHARS]))
+    return rows
 
 
 # --- prose helpers -------------------------------------------------------------------------

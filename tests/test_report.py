@@ -9,6 +9,7 @@ with plain pandas / numpy loops, independently of reports.route_data.
 from __future__ import annotations
 
 import io
+import json
 import math
 import re
 import shutil
@@ -24,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import report_fixtures as rf  # noqa: E402
 
+from pipeline import datasets  # noqa: E402
 from reports import route_data as rd  # noqa: E402
 from reports import route_report as rr  # noqa: E402
 
@@ -618,3 +620,25 @@ def test_one_seed_spread_not_estimable(tmp_path):
     assert hd.n_seeds == 1 and hd.spread_note == "spread not estimable from 1 seed"
     assert all(r.spread is None and r.indistinguishable_from == () for r in hd.ranking)
     assert hd.best is not None  # still ranked by value, the spread is unknown
+
+
+def test_a_long_routes_parameters_break_across_pages(tmp_path):
+    """An 18 km route has ~26 segments: its parameters (one JSON value per cell) were taller
+    than a page, and reportlab cannot break a table cell (LayoutError). Long lists now take a
+    row per element, long text continues in further rows."""
+    params = rf.parameters()
+    seg = params["segments"][0]
+    params["segments"] = [dict(seg, id=f"S{i:02d}", chainage_start_m=700.0 * i,
+                               chainage_end_m=700.0 * (i + 1), structure="x" * 120)
+                          for i in range(60)]
+    params["note"] = "y" * 5000  # one value longer than a cell may be
+    frames = {"runs": rf.runs_frame("failed", "2027-01-02T01:30:00Z", "2027-01-02T01:31:05Z",
+                                    error="RuntimeError: stopped", params=params)}
+    datasets.write_run(tmp_path, rf.ROUTE, "long-run", frames)
+    path = rr.build_report(tmp_path, rf.ROUTE, "long-run")
+    text = " ".join(_flat(p.extract_text()) for p in pypdf.PdfReader(path).pages)
+    assert "segments[0]" in text and "segments[59]" in text and "note (cont.)" in text
+    rows = rr._parameter_rows(params)
+    assert max(len(v) for _, v in rows) <= rr.PARAMETER_CELL_CHARS
+    # nothing lost: the cells of a name join to its JSON
+    assert "".join(v for k, v in rows if k.startswith("note")) == json.dumps("y" * 5000)
