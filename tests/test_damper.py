@@ -90,12 +90,14 @@ def test_lag_zero_and_no_dwell_reproduce_the_ideal_damper_exactly():
     left, right = assess.route_road(cfg, track_m=params.track_m)
     res = train.simulate(params, "improved-sh-gh-add", left, right,
                          train.Trajectory.from_frame(traj, assess.VEHICLE_DT_S),
-                         assess.VEHICLE_DT_S, output_every=assess.OUTPUT_EVERY)
+                         assess.VEHICLE_DT_S, output_every=assess.OUTPUT_EVERY,
+                         integrator=assess.VEHICLE_INTEGRATOR)
     wl = assess.segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
                                     res.static_wheel_load, cfg.segments)
     assert len(wl) > 0
-    np.testing.assert_array_equal(got["wheel_loads"]["rms_dynamic_load_kn"].to_numpy(),
-                                  wl["rms_dynamic_load_kn"].to_numpy())
+    # the route run sums its loads in the kernel's loop, this in numpy: equal to round-off
+    np.testing.assert_allclose(got["wheel_loads"]["rms_dynamic_load_kn"].to_numpy(),
+                               wl["rms_dynamic_load_kn"].to_numpy(), rtol=1e-12)
     assert got["comfort"]["switches_per_s"].iloc[0] == pytest.approx(res.switches_per_second)
     # and the route default (10 ms lag, 10 ms dwell) is a different damper
     real = assess.run_vehicle(cfg, "p", "improved-sh-gh-add", 0, traj)

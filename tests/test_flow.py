@@ -324,8 +324,8 @@ def test_sumo_task_retries_a_crash_but_not_bad_input():
     assert retry_unless_bad_input(simulate_traffic, None, crash) is True
 
 
-def _task_states(flow_run_name: str) -> dict[str, list[str]]:
-    """State names of the task runs of the latest flow run called ``flow_run_name``, by task."""
+def _task_runs_by_name(flow_run_name: str) -> dict[str, str]:
+    """State name of each task run of the latest flow run called ``flow_run_name``."""
     import asyncio
 
     from prefect.client.orchestration import get_client
@@ -346,9 +346,15 @@ def _task_states(flow_run_name: str) -> dict[str, list[str]]:
             return await client.read_task_runs(task_run_filter=TaskRunFilter(
                 flow_run_id=TaskRunFilterFlowRunId(any_=[runs[0].id])))
 
+    return {tr.name: (tr.state.name if tr.state else "?") for tr in asyncio.run(read())}
+
+
+def _task_states(flow_run_name: str) -> dict[str, list[str]]:
+    """State names of the task runs of the latest flow run called ``flow_run_name``, by the
+    first word of the task run's name (traffic, simulate, damage, ...)."""
     out: dict[str, list[str]] = {}
-    for tr in asyncio.run(read()):
-        out.setdefault(tr.name.split(" ")[0], []).append(tr.state.name if tr.state else "?")
+    for name, state in _task_runs_by_name(flow_run_name).items():
+        out.setdefault(name.split(" ")[0], []).append(state)
     return out
 
 
@@ -385,6 +391,23 @@ def test_pavement_change_reruns_no_simulation(process_run, route, tmp_path, pref
              for d in (d_p, d_c)]
     assert len(mepdg[0]) == len(mepdg[1]) > 0
     assert not np.allclose(mepdg[0].value, mepdg[1].value)
+
+
+def test_new_strategy_runs_only_its_own_simulations(process_run, route, tmp_path,
+                                                    prefect_server):
+    """Adding a strategy to a cached route: its vehicle runs compute, all else is Cached."""
+    from flows import assess_flow
+
+    added = tmp_path / "added"
+    shutil.copytree(route, added)  # its own flow-run name; same contents, same cache keys
+    assess_flow.run(added, tmp_path / "out", strategies=STRATS + ["sh-add"], seeds=1,
+                    runner="process", run_id="added-run", report=False)
+    states = {}
+    for name, st in _task_runs_by_name(f"assess {added}").items():
+        states.setdefault("sh-add" if " sh-add " in name else name.split(" ")[0], []).append(st)
+    assert states["sh-add"] == ["Completed"] * 2, states
+    assert set(states["traffic"]) == {"Cached"} and len(states["traffic"]) == 2, states
+    assert set(states["simulate"]) == {"Cached"} and len(states["simulate"]) == 4, states
 
 
 def test_killed_vehicle_worker_costs_a_retry_not_the_run(process_run, route, tmp_path,
