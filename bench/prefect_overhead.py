@@ -1,6 +1,6 @@
 """Prefect's cost per task: the same route run through the plain stages and through the flow.
 
-Run: ``.venv/bin/python bench/prefect_overhead.py [--route data/routes/demo] [--seeds 1]
+Run: ``.venv/bin/python bench/prefect_overhead.py [--route data/routes/demo] [--seeds 3]
 [--strategies passive,sh-add,improved-sh-gh-add] [--sizes 1,3] [--workers 2]``.
 
 For each case (the first 1, then 3 strategies):
@@ -41,7 +41,7 @@ from pipeline import assess  # noqa: E402
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--route", default="data/routes/demo")
-    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--seeds", type=int, default=3, help="sample trips per pattern (nightly: 3)")
     ap.add_argument("--strategies", default="passive,sh-add,improved-sh-gh-add",
                     help="the largest case's strategies; the smaller cases take the first ones")
     ap.add_argument("--sizes", default="1,3", help="strategy counts of the cases")

@@ -40,14 +40,14 @@ def traffic_key(context, parameters) -> str:
 
 
 def vehicle_key(context, parameters) -> str:
-    """Cache key of a vehicle run: inputs, code, version, pattern, strategy and trip.
+    """Cache key of a pattern's vehicle runs: inputs, code, version, pattern, strategy, trips.
 
-    The trajectory argument is determined by the inputs and the trip's seed, so it is not
+    The trajectory arguments are determined by the inputs and the trips' seeds, so they are not
     hashed (DataFrames hash badly).
     """
     p = parameters
     return assess.provenance_key("vehicle", p["input_hashes"], p["pattern"], p["strategy"],
-                                 p["trip"])
+                                 list(p["trips"]))
 
 
 CACHE_DAYS = 30
@@ -105,15 +105,23 @@ def simulate_traffic(sumo: SumoConfig, input_hashes: dict, job: dict,
     return assess.run_traffic(sumo, job, cache_dir=cache_dir)
 
 
-@task(name="simulate-vehicle", task_run_name="simulate {pattern} {strategy} trip {trip}",
+@task(name="simulate-vehicle", task_run_name="simulate {pattern} {strategy} trips {trips}",
       cache_key_fn=vehicle_key, cache_expiration=timedelta(days=CACHE_DAYS),
       persist_result=True)
 def simulate_vehicle(config: RouteConfig, input_hashes: dict, pattern: str, strategy: str,
-                     trip: int, trajectory):
-    """The train with one damper strategy over one sample trip (``input_hashes``, the vehicle
-    stage's :func:`pipeline.assess.stage_hashes`, keys the cache)."""
+                     trips: list, trajectories: list) -> list:
+    """The train with one damper strategy over each sample trip of a pattern
+    (``input_hashes``, the vehicle stage's :func:`pipeline.assess.stage_hashes`, keys the
+    cache).
+
+    One task per pattern and strategy, not per trip: a Prefect task costs about 0.1 s of wall
+    time on top of its work here (``bench/prefect_overhead.py``), a vehicle run on the demo a
+    second or two; a pattern's 3 nightly sample trips make a task of 4-5 s. A new strategy
+    still runs only its own tasks.
+    """
     _fault_injection("simulate-vehicle")
-    return assess.run_vehicle(config, pattern, strategy, trip, trajectory)
+    return [assess.run_vehicle(config, pattern, strategy, k, t)
+            for k, t in zip(trips, trajectories)]
 
 
 @task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE)
@@ -235,7 +243,8 @@ def assess_route(route_dir: str, out_dir: str = "out",
 
         trajectories, cases = assess.simulate_all(
             plan, lambda job: traffic.submit(plan.config.sumo, t_hashes, job),
-            lambda p, s, k, tf: vehicle.submit(plan.config, v_hashes, p, s, k, tf), gather)
+            lambda p, s, ks, tfs: vehicle.submit(plan.config, v_hashes, p, s, ks, tfs), gather,
+            per_pattern=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
         dmg = assess.damage_all(plan, cases, compute_damage.submit,
                                 lambda futures: [f.result() for f in futures])

@@ -654,27 +654,51 @@ def _front(df: pd.DataFrame, tag: dict) -> pd.DataFrame:
 
 
 def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
-                 gather: Callable[[list, list], tuple[list, list]] | None = None
-                 ) -> tuple[list, list]:
+                 gather: Callable[[list, list], tuple[list, list]] | None = None, *,
+                 per_pattern: bool = False) -> tuple[list, list]:
     """The fan-out of a run, written once: every SUMO trip, then every (trip, strategy).
 
     Parameters
     ----------
     plan : Plan
     traffic_call : callable ``(job) -> trajectory or a future of it``
-    vehicle_call : callable ``(pattern, strategy, trip, trajectory or its future) -> case``
+    vehicle_call : callable ``(pattern, strategy, trip, trajectory or its future) -> case``;
+        with ``per_pattern``, ``(pattern, strategy, trips, trajectories or their futures) ->
+        cases`` (a list, or a future of it), once per pattern and strategy
     gather : callable ``(trajectories, cases) -> (trajectories, cases)``, optional
         Turns what the calls returned into values (e.g. waits on futures); default: they are
         values already.
+    per_pattern : bool
+        One vehicle call for all sample trips of a pattern with a strategy (fewer, larger tasks
+        where each task has a fixed cost, as in Prefect), instead of one per trip.
 
     Returns
     -------
-    (trajectories, cases) in the order of ``plan.traffic_jobs`` x ``plan.strategies``.
+    (trajectories, cases) in the order of ``plan.traffic_jobs`` x ``plan.strategies``, either
+    way.
     """
     trajs = [traffic_call(job) for job in plan.traffic_jobs]
-    cases = [vehicle_call(job["pattern"], s, job["trip"], t)
-             for job, t in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
-    return gather(trajs, cases) if gather is not None else (trajs, cases)
+    if not per_pattern:
+        cases = [vehicle_call(job["pattern"], s, job["trip"], t)
+                 for job, t in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
+        return gather(trajs, cases) if gather is not None else (trajs, cases)
+    groups: dict[str, list[int]] = {}
+    for i, job in enumerate(plan.traffic_jobs):
+        groups.setdefault(job["pattern"], []).append(i)
+    calls = [(idx, s, vehicle_call(pattern, s, [plan.traffic_jobs[i]["trip"] for i in idx],
+                                   [trajs[i] for i in idx]))
+             for pattern, idx in groups.items() for s in plan.strategies]
+    bundles = [c[2] for c in calls]
+    trajs, bundles = gather(trajs, bundles) if gather is not None else (trajs, bundles)
+    ns = len(plan.strategies)
+    pos = {s: k for k, s in enumerate(plan.strategies)}
+    cases: list = [None] * (len(plan.traffic_jobs) * ns)
+    for (idx, s, _), bundle in zip(calls, bundles):
+        if len(bundle) != len(idx):
+            raise RuntimeError(f"a vehicle call for {len(idx)} trips returned {len(bundle)} cases")
+        for i, case in zip(idx, bundle):
+            cases[i * ns + pos[s]] = case
+    return trajs, cases
 
 
 def damage_all(plan: Plan, cases: Sequence[dict], call: Callable | None = None,

@@ -154,3 +154,24 @@ def test_route_road_is_fixed_by_seed_and_follows_segment_classes():
     by_id = {s.id: s for s in cfg.segments}
     # class C (S03) is rougher than class B (S01), which is rougher than class A (S04)
     assert rms(by_id["S03"]) > rms(by_id["S01"]) > rms(by_id["S04"])
+
+
+def test_simulate_all_per_pattern_gives_the_per_trip_order():
+    """One vehicle call per (pattern, strategy) over its trips (the flow's task size) returns the
+    cases in the same order as one call per (trip, strategy)."""
+    import types
+
+    jobs = [{"pattern": p, "trip": k} for p in ("a", "b") for k in range(3)]
+    plan = types.SimpleNamespace(traffic_jobs=jobs, strategies=["s1", "s2"])
+    traffic = lambda job: f"{job['pattern']}{job['trip']}"  # noqa: E731
+    _, per_trip = assess.simulate_all(plan, traffic, lambda p, s, k, t: (p, s, k, t))
+    calls = []
+
+    def bundle(p, s, ks, ts):
+        calls.append((p, s, tuple(ks)))
+        return [(p, s, k, t) for k, t in zip(ks, ts)]
+
+    _, per_pattern = assess.simulate_all(plan, traffic, bundle, per_pattern=True)
+    assert per_pattern == per_trip
+    assert calls == [("a", "s1", (0, 1, 2)), ("a", "s2", (0, 1, 2)), ("b", "s1", (0, 1, 2)),
+                     ("b", "s2", (0, 1, 2))]

@@ -27,7 +27,7 @@ def _keys():
 
     hashes = {"route.toml": "ab" * 32}
     v = vehicle_key(None, {"input_hashes": hashes, "pattern": "weekday_am_peak",
-                           "strategy": "passive", "trip": 0})
+                           "strategy": "passive", "trips": [0]})
     t = traffic_key(None, {"input_hashes": hashes, "job": {"pattern": "p", "seed": 1}})
     return v, t
 
@@ -98,7 +98,7 @@ def _stage_keys(route):
     job = {"pattern": "weekday.am_peak", "seed": 1, "trip": 0}
     return (traffic_key(None, {"input_hashes": h["traffic"], "job": job}),
             vehicle_key(None, {"input_hashes": h["vehicle"], "pattern": "weekday.am_peak",
-                               "strategy": "passive", "trip": 0}))
+                               "strategy": "passive", "trips": [0]}))
 
 
 def test_a_pavement_change_recomputes_no_simulation_but_a_road_or_vehicle_change_does(tmp_path):
