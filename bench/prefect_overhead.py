@@ -85,6 +85,9 @@ def main(argv=None):
             rows.append(dict(size=size, trips=len(plan.traffic_jobs),
                              runs=len(plan.traffic_jobs) * size, tasks=n_tasks, plain=plain,
                              flow=flow, warm=warm))
+        noop = [(n, _empty_flow(n, args.workers)) for n in (20, 80)]
+        per_task = (noop[1][1] - noop[0][1]) / (noop[1][0] - noop[0][0])
+        fixed = noop[0][1] - per_task * noop[0][0]
     print(f"\nroute {args.route}, {args.seeds} seed(s), {args.workers} workers, "
           f"{os.cpu_count()} cores; temporary Prefect server start {server:.1f} s (apart)")
     print(f"{'strategies':>10s} {'trips':>5s} {'runs':>5s} {'tasks':>5s} {'plain s':>8s} "
@@ -94,15 +97,33 @@ def main(argv=None):
         print(f"{r['size']:10d} {r['trips']:5d} {r['runs']:5d} {r['tasks']:5d} "
               f"{r['plain']:8.1f} {r['flow']:7.1f} {extra:8.1f} {100 * extra / r['flow']:5.1f}% "
               f"{r['warm']:8.1f}")
-    if len(rows) >= 2:
-        # extra = fixed + per_task * tasks, from the smallest and the largest case
-        a, b = rows[0], rows[-1]
-        per_task = ((b["flow"] - b["plain"]) - (a["flow"] - a["plain"])) / (b["tasks"] - a["tasks"])
-        fixed = (a["flow"] - a["plain"]) - per_task * a["tasks"]
-        mean_task = b["plain"] / b["tasks"]  # wall per task in the plain run
-        print(f"Prefect's cost per task: {per_task:.3f} s of wall time ({100 * per_task / mean_task:.1f} % "
-              f"of a task's {mean_task:.2f} s in the plain run; target < 5 %); fixed cost per flow "
-              f"run {fixed:.1f} s (flow start, workers importing Prefect)")
+    # the per-task cost itself, free of the simulations' noise: flows of empty tasks
+    print(f"empty tasks on the same runner: {noop[0][0]} in {noop[0][1]:.1f} s, {noop[1][0]} in "
+          f"{noop[1][1]:.1f} s: {per_task:.3f} s of wall time per task, {fixed:.1f} s per flow run")
+    b = rows[-1]
+    mean_task = b["plain"] / b["tasks"]
+    print(f"largest case: {b['tasks']} task runs, {mean_task:.2f} s of the plain run's wall time per "
+          f"task; Prefect's cost per task is {100 * per_task / mean_task:.1f} % of it (target < 5 %)")
+
+
+def _empty_flow(n: int, workers: int) -> float:
+    """Wall time of a flow of ``n`` empty tasks on the flow's task runner [s]."""
+    from prefect import flow, task
+
+    from flows.assess_flow import _api_in_settings, make_task_runner
+
+    @task(persist_result=False)
+    def empty(i: int) -> int:
+        return i
+
+    @flow(task_runner=make_task_runner("process", workers=workers))
+    def empties(k: int) -> list:
+        return [f.result() for f in [empty.submit(i) for i in range(k)]]
+
+    with _api_in_settings():
+        t = time.perf_counter()
+        empties(n)
+        return time.perf_counter() - t
 
 
 def _compile() -> None:
