@@ -602,6 +602,27 @@ def _header(name: str, raw_header: list[str], report: _Report) -> tuple[list[str
     return header, keep
 
 
+def _fit_row(name: str, n: int, row_no: int, rec: list[str], report: _Report, blank: list,
+             short: list, long_empty: list) -> list[str] | None:
+    """A row of ``n`` cells, or None: a blank row (noted in ``blank``), a short row padded
+    (``short``), extra empty cells dropped (``long_empty``), non-empty extra cells an error."""
+    if not any(c.strip() for c in rec):
+        blank.append(row_no)
+        return None
+    if len(rec) < n:
+        short.append(row_no)
+        return rec + [""] * (n - len(rec))
+    if len(rec) > n:
+        extra = [c for c in rec[n:] if c.strip()]
+        if extra:
+            report.error(f"{name} row {row_no}: {len(rec)} cells but the header has {n} "
+                         f"columns (extra cell '{extra[0]}')")
+            return None
+        long_empty.append(row_no)
+        return rec[:n]
+    return rec
+
+
 def _row_warnings(name: str, n: int, blank: Sequence[int], short: Sequence[int],
                   long_empty: Sequence[int], report: _Report) -> None:
     if len(blank):
@@ -639,22 +660,10 @@ def _parse_csv(name: str, data: bytes, report: _Report) -> _Table | None:
     kept_rows: list[int] = []
     kept_cells: list[list[str]] = []
     for row_no, rec in ragged:
-        if not any(c.strip() for c in rec):
-            blank.append(row_no)
-            continue
-        if len(rec) < n:
-            short.append(row_no)
-            rec = rec + [""] * (n - len(rec))
-        elif len(rec) > n:
-            extra = [c for c in rec[n:] if c.strip()]
-            if extra:
-                report.error(f"{name} row {row_no}: {len(rec)} cells but the header has {n} "
-                             f"columns (extra cell '{extra[0]}')")
-                continue
-            long_empty.append(row_no)
-            rec = rec[:n]
-        kept_rows.append(row_no)
-        kept_cells.append(rec)
+        rec = _fit_row(name, n, row_no, rec, report, blank, short, long_empty)
+        if rec is not None:
+            kept_rows.append(row_no)
+            kept_cells.append(rec)
     cols = [body.column(i) for i in range(n)]
     rows = body_rows
     if kept_rows:  # ragged rows back in file order
@@ -844,22 +853,10 @@ def _parse_text(name: str, text: str, report: _Report) -> _Table | None:
     long_empty: list[int] = []
     blank: list[int] = []
     for row_no, rec in enumerate(records[1:], start=2):
-        if not any(c.strip() for c in rec):
-            blank.append(row_no)
-            continue
-        if len(rec) < n:
-            short.append(row_no)
-            rec = rec + [""] * (n - len(rec))
-        elif len(rec) > n:
-            extra = [c for c in rec[n:] if c.strip()]
-            if extra:
-                report.error(f"{name} row {row_no}: {len(rec)} cells but the header has {n} "
-                             f"columns (extra cell '{extra[0]}')")
-                continue
-            long_empty.append(row_no)
-            rec = rec[:n]
-        rows.append(rec)
-        row_numbers.append(row_no)
+        rec = _fit_row(name, n, row_no, rec, report, blank, short, long_empty)
+        if rec is not None:
+            rows.append(rec)
+            row_numbers.append(row_no)
     _row_warnings(name, n, blank, short, long_empty, report)
     arr = np.array(rows, dtype=object).reshape(len(rows), n) if rows else np.empty((0, n), object)
     data: dict[str, pa.ChunkedArray] = {}
