@@ -245,9 +245,18 @@ def test_parquet_works_in_a_process_that_imported_libsumo(tmp_path):
         import libsumo, pandas as pd
         pd.DataFrame({{"a": [1.0, 2.0]}}).to_parquet({str(tmp_path / "x.parquet")!r})
         assert pd.read_parquet({str(tmp_path / "x.parquet")!r})["a"].tolist() == [1.0, 2.0]
+        print("roundtrip ok", flush=True)
     """)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
+    assert "roundtrip ok" in proc.stdout, proc.stderr
+    # Rarely (once in a fresh-clone CI run under load, in none of 44 runs by hand) such a
+    # process aborts *at exit*
+    # with "terminate called without an active exception" (SIGABRT), after the roundtrip: the
+    # C++ runtime of libsumo's vendored libarrow tearing down. The pipeline never writes Parquet
+    # in a libsumo process, and the SUMO worker's result is read from its file whatever its
+    # exit code (pipeline.traffic._run_in_worker), so only that exit abort is tolerated here.
+    if proc.returncode != 0:
+        assert proc.returncode == -6 and "terminate called" in proc.stderr, proc.stderr
 
 
 # --- bad config ----------------------------------------------------------------------------
