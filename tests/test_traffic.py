@@ -250,9 +250,8 @@ def test_parquet_works_in_a_process_that_imported_libsumo(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert "roundtrip ok" in proc.stdout, proc.stderr
     # Rarely (once in a fresh-clone CI run under load, in none of 44 runs by hand) such a
-    # process aborts *at exit*
-    # with "terminate called without an active exception" (SIGABRT), after the roundtrip: the
-    # C++ runtime of libsumo's vendored libarrow tearing down. The pipeline never writes Parquet
+    # process aborts *at exit* with "terminate called without an active exception" (SIGABRT),
+    # after the roundtrip: the C++ runtime of libsumo's vendored libarrow tearing down. The pipeline never writes Parquet
     # in a libsumo process, and the SUMO worker's result is read from its file whatever its
     # exit code (pipeline.traffic._run_in_worker), so only that exit abort is tolerated here.
     if proc.returncode != 0:
