@@ -66,8 +66,11 @@ def prefect_server(tmp_path_factory):
     env.pop("PREFECT_API_URL", None)
     exe = Path(sys.executable).with_name("prefect")
     log = open(home / "server.log", "w")
+    # its own process group: `prefect server start` runs uvicorn as a child, and teardown must
+    # stop both (a terminated CLI alone can leave the server running)
     proc = subprocess.Popen([str(exe), "server", "start", "--host", "127.0.0.1", "--port",
-                             str(port)], env=env, stdout=log, stderr=subprocess.STDOUT)
+                             str(port)], env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
     deadline = time.monotonic() + 180
     while True:
         try:
@@ -77,7 +80,7 @@ def prefect_server(tmp_path_factory):
         except OSError:
             pass
         if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
+            _stop_group(proc)
             raise RuntimeError(f"prefect server did not start; see {home / 'server.log'}")
         time.sleep(0.5)
     saved = {k: os.environ.get(k) for k in ("PREFECT_API_URL", "PREFECT_HOME",
@@ -93,9 +96,34 @@ def prefect_server(tmp_path_factory):
             os.environ.pop(k, None)
         else:
             os.environ[k] = v
-    proc.terminate()
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    _stop_group(proc)
     log.close()
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """SIGTERM the process group of ``proc`` (the CLI and its uvicorn server); SIGKILL what is
+    left of it after 20 s."""
+    import signal
+
+    def alive() -> bool:
+        try:
+            os.killpg(proc.pid, 0)
+            return True
+        except ProcessLookupError:
+            return False
+
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        proc.poll()  # reap the CLI, so that only live members count
+        if not alive():
+            return
+        time.sleep(0.2)
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
