@@ -97,7 +97,7 @@ class RespawningExecutor(Executor):
 
         def done(inner: Future, generation: int) -> None:
             if inner.cancelled():
-                outer.cancel() or outer.set_exception(RuntimeError("cancelled"))
+                outer.cancel()
                 return
             exc = inner.exception()
             if isinstance(exc, BrokenProcessPool):

@@ -699,7 +699,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
-              cell_inv_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_ptr, seg_d, seg_f2,
+              cell_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_d, seg_f2,
               seg_max, rk2):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
@@ -718,10 +718,10 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     made, the command is held. full : whether ``rec`` is written (False: only the sensors are
     kept, in ``srec``, one row per stored step). Sums over the stored steps, per tyre (chainage
     of tyre t: chainage - ty_off[t]; ds: its advance to the next stored step, 0 at the last;
-    F: dynamic tyre force): over cells of 1 / cell_inv_dx from chainage 0 (``cell_d`` += ds,
+    F: dynamic tyre force): over cells of cell_dx from chainage 0 (``cell_d`` += ds,
     ``cell_f`` += ds (ty_static + F), ``cell_s`` += ds speed, where ds > 0; no cells if
     cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
-    F^2 ds, ``seg_max`` the largest F where ds > 0; ``seg_ptr`` is per-tyre work space).
+    F^2 ds, ``seg_max`` the largest F where ds > 0).
     rk2 : integrate with the explicit midpoint rule (two right-hand sides a step), not RK4.
 
     Returns (max |G q| [m], max |G q'| [m/s]) over all steps: the constraint drift.
@@ -751,6 +751,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     n_cells = cell_d.shape[1]
     n_seg = seg_start.shape[0]
     n_sums = n_cells > 0 or n_seg > 0
+    seg_ptr = np.zeros(nt, dtype=np.int64)  # each tyre's current segment (chainage only grows)
     qb = np.zeros((2, n))   # row 0: state q, row 1: stage input
     vb = np.zeros((2, n))
     kq = np.zeros((4, n))   # RK4 slopes of q
@@ -968,7 +969,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                                 if ds < 0.0:
                                     ds = 0.0
                             if n_cells > 0 and ds > 0.0:
-                                cell = int(np.floor(x_t * cell_inv_dx))
+                                cell = int(np.floor(x_t / cell_dx))  # as path_loads
                                 if 0 <= cell < n_cells:
                                     cell_d[t, cell] += ds
                                     cell_f[t, cell] += ds * (ty_static[t] + ft)
@@ -1112,9 +1113,9 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
         rec, counts["switches"], counts["lift_offs"], counts["off_road"], int(dwell_steps),
         bool(series), srec, np.ascontiguousarray(cp.statics.tyre_load, dtype=float), speed,
-        1.0 / cell_dx if n_cells else 0.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
+        float(cell_dx) if n_cells else 1.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
         np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
-        np.zeros(nt, dtype=np.int64), sums["seg_d"], sums["seg_f2"], sums["seg_max"],
+        sums["seg_d"], sums["seg_f2"], sums["seg_max"],
         method == "rk2")
     out = dict(counts)
     out.update(sums)

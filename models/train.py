@@ -863,8 +863,9 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     Notes
     -----
     Starts at rest in static equilibrium on a flat road at elevation 0 (as the quarter car).
-    Integration: RK4 at ``dt`` with the controller sampled and held, index-1 joint constraints
-    with Baumgarte stabilisation (:func:`models.multibody.integrate`).
+    Integration: RK4 (or, with ``integrator="rk2"``, the explicit midpoint rule) at ``dt``
+    with the controller sampled and held, index-1 joint constraints with Baumgarte
+    stabilisation (:func:`models.multibody.integrate`).
     """
     if not isinstance(params, TrainParams):
         raise ValueError(f"params must be a TrainParams, got {type(params).__name__}")
