@@ -241,7 +241,8 @@ SCHEMA = Table("", "route.toml", (
             "(your own .rou.xml per band); default arterial for nodes/edges, random for net",
             "", None, choices=BACKGROUND_MODELS),
         Key("cross_street_share", "float",
-            "background arterial: each cross street adds this share of the demand", "", 0.1, 0),
+            "background arterial: each cross street adds this share of the demand, and as large a "
+            "share turns off at its junction", "", 0.1, 0),
         Key("fringe_factor", "float", "background random: weight of trips starting and ending "
             "at the network's fringe (randomTrips --fringe-factor)", "", 5.0, 1),
         Table("train", "the train as a SUMO vehicle type (Krauss)", TRAIN_VEHICLE_KEYS,

@@ -6,8 +6,10 @@ defaults, :data:`CAR_VTYPE`). ``[sumo] background`` picks one of three models:
 ``arterial`` (default for plain-XML corridors such as the demo)
     Poisson arrivals drawn from the seed: ``vehicles_per_hour`` of ``[[sumo.demand]]`` enter
     the corridor at each of its two ends (the directional arterial flow); each cross street adds
-    ``cross_street_share`` of that. Destinations follow the same weights (gravity model), routes
-    are sumolib's shortest paths for the passenger class, between fringe edges cars may use.
+    ``cross_street_share`` of that, and at each junction a car turns off onto its cross streets
+    with the same share (a turning model, as SUMO's ``jtrrouter``), so the directional flow
+    stays about ``vehicles_per_hour`` along the whole corridor. Routes are sumolib's shortest
+    paths for the passenger class, between fringe edges cars may use.
 ``random`` (default for a built network, ``[sumo] net``)
     SUMO's ``randomTrips.py`` with ``--validate`` (trips routed by ``duarouter``; unroutable
     ones dropped): ``vehicles_per_hour`` car trips per hour over the whole network
@@ -102,10 +104,25 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
 
     Vehicles enter on the edges leaving fringe nodes (nodes with one neighbour) and leave on
     the edges reaching them, among the edges passenger cars may use; paths are sumolib's
-    shortest paths for the passenger class. The fringe nodes at the two ends of the route weigh 1, the others
-    (cross streets) ``cross_street_share``; a fringe node emits ``weight x vehicles_per_hour``
-    vehicles per hour. A destination is drawn among the other fringe nodes with the same
-    weights (a gravity model), and the vehicle takes the shortest path.
+    shortest paths for the passenger class. The fringe nodes at the two ends of the route weigh
+    1, the others (cross streets) ``cross_street_share``; a fringe node of weight ``w`` emits
+    ``w x vehicles_per_hour`` vehicles per hour.
+
+    Destinations follow a turning model (a Markov chain along the path, the form of SUMO's
+    ``jtrrouter``): at every junction it passes where cross streets of total weight ``W_J``
+    meet it, a car turns off with probability ``p_J = min(1, W_J / 2)``, onto each of those
+    streets with probability ``w / 2``; a car that never turns off leaves at the far end. A
+    path's share among its origin's paths is therefore ``prod (1 - p_J)`` over the junctions
+    it passes, times ``w_d / 2`` if it ends on a cross street (``1`` at a route end), normalised
+    per origin edge. The turn-off balances the cross streets' inflow (``W_J / 2`` of the flow
+    per direction), so on a corridor the directional arterial flow stays about
+    ``vehicles_per_hour`` on every section however many junctions the corridor has (within
+    ``W_J / 4`` of it: a cross-street car may also cross straight over).
+
+    Destinations used to follow the origins' weights (a gravity model): on an
+    18 km corridor with 22 signalised junctions that loaded its middle sections with 1.7 x
+    ``vehicles_per_hour``, beyond the capacity of the signals, and the queues grew without
+    bound (SUMO's cost with them); a section's flow must not depend on the corridor's length.
 
     Returns
     -------
@@ -116,6 +133,7 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
     first = net.getEdge(cfg.route_edges[0]).getFromNode().getID()
     last = net.getEdge(cfg.route_edges[-1]).getToNode().getID()
     fringe: dict[str, tuple[list[Any], list[Any]]] = {}
+    junction_of: dict[str, str] = {}   # fringe node -> its one neighbour
     for node in net.getNodes():
         neighbours = {e.getFromNode().getID() for e in node.getIncoming()}
         neighbours |= {e.getToNode().getID() for e in node.getOutgoing()}
@@ -127,21 +145,41 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
                 [e for e in node.getIncoming()
                  if e.getFunction() != "internal" and e.allows(CAR_VCLASS)],
             )
-    weight = {n: 1.0 if n in (first, last) else cfg.cross_street_share for n in fringe}
+            junction_of[node.getID()] = next(iter(neighbours))
+    ends = {first, last}
+    weight = {n: 1.0 if n in ends else cfg.cross_street_share for n in fringe}
+    cross_weight: dict[str, float] = {}
+    for n in fringe:
+        if n not in ends and weight[n] > 0 and fringe[n][1]:
+            cross_weight[junction_of[n]] = cross_weight.get(junction_of[n], 0.0) + weight[n]
+    stay = {j: 1.0 - min(1.0, w / 2.0) for j, w in cross_weight.items()}
+
     table = []
     for o in sorted(fringe):
         dests = [d for d in sorted(fringe) if d != o and fringe[d][1] and weight[d] > 0]
-        total = sum(weight[d] for d in dests)
-        if weight[o] <= 0 or total <= 0:
+        if weight[o] <= 0 or not dests:
             continue
         for entry in fringe[o][0]:
+            paths = []
             for d in dests:
                 for exit_edge in fringe[d][1]:
                     path, _ = net.getShortestPath(entry, exit_edge, vClass=CAR_VCLASS)
-                    if path:
-                        rate = (weight[o] / len(fringe[o][0])
-                                * weight[d] / total / len(fringe[d][1]))
-                        table.append((rate, tuple(e.getID() for e in path)))
+                    if not path:
+                        continue
+                    # the junctions passed: the path's inner nodes but its entry junction
+                    # (a cross street's car has just turned in there) and its exit junction
+                    inner = [e.getToNode().getID() for e in path[:-1]]
+                    skip = {junction_of[d]} | ({junction_of[o]} if o not in ends else set())
+                    share = 1.0 if d in ends else weight[d] / 2.0
+                    for j in inner:
+                        if j not in skip:
+                            share *= stay.get(j, 1.0)
+                    if share > 0:
+                        paths.append((share / len(fringe[d][1]), path))
+            total = sum(s for s, _ in paths)
+            for share, path in paths:
+                table.append((weight[o] / len(fringe[o][0]) * share / total,
+                              tuple(e.getID() for e in path)))
     if not table:
         raise TrafficConfigError(
             f"{cfg.net or cfg.edges}: no background routes for passenger cars between the "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 import tomllib
@@ -10,23 +9,14 @@ from pathlib import Path
 
 import pytest
 
+from tests.synthetic import generator
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _generator():
-    name = "trackwear_bench_synthetic_route"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / "_synthetic_route.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
 def route(tmp_path_factory):
-    gen = _generator()
+    gen = generator()
     spec = gen.RouteSpec(2.0, day_types=2, bands=3, seed=7)
     return gen.generate(tmp_path_factory.mktemp("synthetic") / "r", spec), spec
 
@@ -48,7 +38,7 @@ def test_prepare_accepts_the_generated_route(route):
 
 
 def test_same_seed_same_bytes(route, tmp_path):
-    gen = _generator()
+    gen = generator()
     folder, spec = route
     again = gen.generate(tmp_path / "again", spec)
     for f in sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file()):
