@@ -39,6 +39,9 @@ def _warm(_):
 
     left, right = road.two_tracks(200.0, 0.05, "B", seed=0)
     train.simulate(p, "passive", left, right, train.constant_speed(5.0, 1.0, 1e-3), 1e-3)
+    from models import route_damage
+
+    route_damage.warm()
     return np.nan
 
 

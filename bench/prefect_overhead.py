@@ -135,6 +135,9 @@ def _compile() -> None:
         train.simulate(p, "passive", left, right, train.constant_speed(5.0, 1.0, 1e-3), 1e-3,
                        integrator=integrator, load_grid=train.LoadGrid(100.0, 1.0, ((0, 50),)),
                        series=False)
+    from models import route_damage
+
+    route_damage.warm()
 
 
 def _task_runs() -> int:

@@ -52,6 +52,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+import numba
 import numpy as np
 from scipy import interpolate, special
 
@@ -864,6 +865,10 @@ def _mepdg_flexible(ctx: _Context, coef, bedrock_depth_m) -> LocationDamage:
     sub-blocks' strain ratios differ and tying the lower point to the top made the decay
     length, and the subgrade rut, diverge (the two rules agree when the ratio is the same in
     every block, and differ by < 1 % for the 55-70 kN blocks of the tests).
+
+    The block loop runs compiled, location by location (:func:`_mepdg_blocks`, about 2 x
+    faster than numpy on a route's blocks); the vectorised numpy form it replaced is kept as
+    :func:`_mepdg_accumulate_vectorised`, the reference the tests compare it with.
     """
     st = ctx.structure
     layers = st.layers
@@ -898,44 +903,10 @@ def _mepdg_flexible(ctx: _Context, coef, bedrock_depth_m) -> LocationDamage:
     top = np.zeros((n_e, n_h, n_loc))
     probe = np.zeros((n_e, n_h, n_loc))
     neg_strain = np.zeros(n_loc, dtype=bool)
-    j_centre = [_wander_weights(ctx.table.offsets_m, e, 0.0)[0][0] for e in ctx.positions]
+    state = (plastic, delta_gr, top, probe, neg_strain)
+    laws = (kfac, expo, gran_k, tl, k_sg, sg_ratio, sg_beta, sg_rho)
+    _mepdg_accumulate(ctx, laws, state)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for b, resp in ctx.blocks():
-            for ie, weights in enumerate(ctx.weights):
-                if n_sub:
-                    # asphalt: the block's wander sub-blocks combined in closed form (see
-                    # _mepdg_flexible's docstring), then one strain-hardening step
-                    s_eff = 0.0
-                    for j, w in weights:
-                        c = resp[j][:, :n_sub].T * kfac[:, None]  # [n_sub, n_loc]
-                        s_eff = s_eff + w * np.sign(c) * np.abs(c) ** (1.0 / expo)
-                        if j == j_centre[ie]:
-                            neg_strain |= np.any(resp[j][:, :n_sub] < 0, axis=1)
-                    c = np.sign(s_eff) * np.abs(s_eff) ** expo
-                    nz = c != 0
-                    absc = np.where(nz, np.abs(c), 1.0)
-                    pl = plastic[ie]
-                    n_eq = (np.abs(pl) / absc) ** (1.0 / expo)
-                    nb = ctx.reps[:, b][:, None, None]
-                    plastic[ie] = np.where(nz, c * (n_eq + nb) ** expo, pl)
-                for j, w in weights:
-                    eps = resp[j]  # [n_loc, n_points]
-                    n = (ctx.reps[:, b] * w)[:, None]  # [n_h, 1]
-                    for k in range(len(unbound)):
-                        beta, rho, _ = tl[k]
-                        asym = gran_k[k] * eps[:, n_sub + k]
-                        delta_gr[ie, :, k] = _tseng_lytton_step(delta_gr[ie, :, k], asym, n,
-                                                                beta, rho)[0]
-                    asym_top = k_sg * eps[:, -2] * sg_ratio
-                    asym_probe = k_sg * eps[:, -1] * sg_ratio
-                    new_top, ok, n_tot = _tseng_lytton_step(top[ie], asym_top, n, sg_beta, sg_rho)
-                    if len(weights) == 1:  # one lateral position: as distress.mepdg
-                        probe[ie] = np.where(
-                            ok, asym_probe * np.exp(-((sg_rho / n_tot) ** sg_beta)), probe[ie])
-                    else:
-                        probe[ie] = _tseng_lytton_step(probe[ie], asym_probe, n, sg_beta,
-                                                       sg_rho)[0]
-                    top[ie] = new_top
         ac = np.sum(plastic * sub_h[None, None, :, None], axis=2)
         gr = np.sum(delta_gr, axis=2)
         bad_decay = (top > 0) & ((probe <= 0) | (probe >= top))
@@ -989,6 +960,254 @@ def _mepdg_flexible(ctx: _Context, coef, bedrock_depth_m) -> LocationDamage:
         wander_sd_m=ctx.sd,
         coefficients=coef,
     )
+
+
+def _mepdg_accumulate_vectorised(ctx: _Context, laws, state) -> None:
+    """The block loop of :func:`_mepdg_flexible` in numpy, vectorised over locations: the
+    reference :func:`_mepdg_accumulate` (compiled, location by location) is tested against."""
+    kfac, expo, gran_k, tl, k_sg, sg_ratio, sg_beta, sg_rho = laws
+    plastic, delta_gr, top, probe, neg_strain = state
+    n_sub = kfac.shape[0]
+    unbound = range(len(gran_k))
+    j_centre = [_wander_weights(ctx.table.offsets_m, e, 0.0)[0][0] for e in ctx.positions]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for b, resp in ctx.blocks():
+            for ie, weights in enumerate(ctx.weights):
+                if n_sub:
+                    # asphalt: the block's wander sub-blocks combined in closed form (see
+                    # _mepdg_flexible's docstring), then one strain-hardening step
+                    s_eff = 0.0
+                    for j, w in weights:
+                        c = resp[j][:, :n_sub].T * kfac[:, None]  # [n_sub, n_loc]
+                        s_eff = s_eff + w * np.sign(c) * np.abs(c) ** (1.0 / expo)
+                        if j == j_centre[ie]:
+                            neg_strain |= np.any(resp[j][:, :n_sub] < 0, axis=1)
+                    c = np.sign(s_eff) * np.abs(s_eff) ** expo
+                    nz = c != 0
+                    absc = np.where(nz, np.abs(c), 1.0)
+                    pl = plastic[ie]
+                    n_eq = (np.abs(pl) / absc) ** (1.0 / expo)
+                    nb = ctx.reps[:, b][:, None, None]
+                    plastic[ie] = np.where(nz, c * (n_eq + nb) ** expo, pl)
+                for j, w in weights:
+                    eps = resp[j]  # [n_loc, n_points]
+                    n = (ctx.reps[:, b] * w)[:, None]  # [n_h, 1]
+                    for k in range(len(unbound)):
+                        beta, rho, _ = tl[k]
+                        asym = gran_k[k] * eps[:, n_sub + k]
+                        delta_gr[ie, :, k] = _tseng_lytton_step(delta_gr[ie, :, k], asym, n,
+                                                                beta, rho)[0]
+                    asym_top = k_sg * eps[:, -2] * sg_ratio
+                    asym_probe = k_sg * eps[:, -1] * sg_ratio
+                    new_top, ok, n_tot = _tseng_lytton_step(top[ie], asym_top, n, sg_beta, sg_rho)
+                    if len(weights) == 1:  # one lateral position: as distress.mepdg
+                        probe[ie] = np.where(
+                            ok, asym_probe * np.exp(-((sg_rho / n_tot) ** sg_beta)), probe[ie])
+                    else:
+                        probe[ie] = _tseng_lytton_step(probe[ie], asym_probe, n, sg_beta,
+                                                       sg_rho)[0]
+                    top[ie] = new_top
+
+
+def _mepdg_accumulate(ctx: _Context, laws, state) -> None:
+    """The block loop of :func:`_mepdg_flexible`, compiled (:func:`_mepdg_blocks`)."""
+    kfac, expo, gran_k, tl, k_sg, sg_ratio, sg_beta, sg_rho = laws
+    t = ctx.table
+    n_depths = t.values.shape[3]
+    if n_depths != kfac.shape[0] + len(gran_k) + 2:
+        raise AssertionError(f"response table depths {n_depths} != sublayers "
+                             f"{kfac.shape[0]} + unbound {len(gran_k)} + 2")
+    w_ptr = np.cumsum([0] + [len(ws) for ws in ctx.weights]).astype(np.int64)
+    w_j = np.array([j for ws in ctx.weights for j, _ in ws], dtype=np.int64)
+    w_w = np.array([w for ws in ctx.weights for _, w in ws], dtype=float)
+    j_centre = np.array([_wander_weights(t.offsets_m, e, 0.0)[0][0] for e in ctx.positions],
+                        dtype=np.int64)
+    p = np.ascontiguousarray(ctx.p, dtype=float)
+    factor = (np.ones_like(p) if ctx.factor is None
+              else np.ascontiguousarray(ctx.factor, dtype=float).reshape(p.shape))
+    # writable C arrays throughout (the table's are read-only): one compiled signature
+    table = [np.require(a, dtype=float, requirements=["C", "W"])
+             for a in (t.values, t._slope, t._slope_e)]
+    _mepdg_blocks(*table, np.log(t.loads_n),
+                  np.log(t.modulus_factors), float(t.loads_n[0]), p, factor,
+                  np.ascontiguousarray(ctx.reps, dtype=float), w_ptr, w_j, w_w, j_centre,
+                  np.asarray(ctx.needed, dtype=np.int64), np.asarray(kfac, dtype=float),
+                  float(expo), np.asarray(gran_k, dtype=float),
+                  np.array([x[0] for x in tl], dtype=float),
+                  np.array([x[1] for x in tl], dtype=float), float(k_sg), float(sg_ratio),
+                  float(sg_beta), float(sg_rho), *state)
+
+
+# --- the compiled MEPDG flexible accumulation ----------------------------------------------
+
+@numba.njit(cache=True, inline="always")
+def _bracket_1(nodes_log, u):
+    """:func:`_bracket` of one value: (i0, i1, w)."""
+    n = nodes_log.shape[0]
+    if n == 1:
+        return 0, 0, 0.0
+    i = np.searchsorted(nodes_log, u, side="right") - 1
+    if i < 0:
+        i = 0
+    elif i > n - 2:
+        i = n - 2
+    w = (u - nodes_log[i]) / (nodes_log[i + 1] - nodes_log[i])
+    if w < 0.0:
+        w = 0.0
+    elif w > 1.0:
+        w = 1.0
+    return i, i + 1, w
+
+
+@numba.njit(cache=True, inline="always")
+def _tl_1(delta, asym, n, beta, rho):
+    """:func:`_tseng_lytton_step` of one value: (delta, updated, N total)."""
+    pos = asym > 0
+    safe = asym if pos else 1.0
+    x = delta / safe
+    if delta <= 0:
+        n_eq = 0.0
+    elif x >= 1.0:
+        n_eq = np.inf
+    else:
+        n_eq = rho / (-np.log(x if x > 0 else 0.5)) ** (1.0 / beta)
+    n_tot = n_eq + n
+    ok = pos and np.isfinite(n_eq) and n_tot > 0
+    if ok:
+        return asym * np.exp(-((rho / n_tot) ** beta)), True, n_tot
+    return delta, False, 1.0
+
+
+@numba.njit(cache=True)
+def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, factor, reps,
+                  w_ptr, w_j, w_w, j_centre, needed, kfac, expo, gran_k, tl_beta, tl_rho,
+                  k_sg, sg_ratio, sg_beta, sg_rho, plastic, delta_gr, top, probe, neg_strain):
+    """The block loop of :func:`_mepdg_flexible`, location by location (locations are
+    independent; at each, the blocks in row order), as the vectorised form it replaced
+    (:func:`_mepdg_accumulate_vectorised`; tests compare the two): the same arithmetic
+    operation by operation, but for the asphalt sublayers' strain hardening, which is carried
+    in equivalent passes (see the comment there).
+
+    values, slope, slope_e : the response table and its PCHIP slopes [factors, loads, offsets,
+    depths]; p, factor : [blocks, locations]; reps : [horizons, blocks]; w_ptr, w_j, w_w : the
+    wander weights of each lateral position (CSR); needed : the offsets any position uses. The
+    state arrays plastic [positions, horizons, sublayers, locations], delta_gr [positions,
+    horizons, unbound layers, locations], top, probe [positions, horizons, locations] and
+    neg_strain [locations] are updated in place.
+    """
+    n_b, n_loc = p.shape
+    n_h = reps.shape[0]
+    n_e = w_ptr.shape[0] - 1
+    n_sub = kfac.shape[0]
+    n_un = gran_k.shape[0]
+    n_dep = values.shape[3]
+    n_f = log_factors.shape[0]
+    n_need = needed.shape[0]
+    inv_expo = 1.0 / expo
+    resp = np.zeros((values.shape[2], n_dep))
+    s_eff = np.zeros(n_sub)
+    n_acc = np.zeros((n_e, n_h, n_sub))  # equivalent passes per position, horizon, sublayer
+    s_last = np.zeros((n_e, n_sub))       # S of the last block with S != 0
+    for loc in range(n_loc):
+        n_acc[:] = 0.0
+        s_last[:] = 0.0
+        for b in range(n_b):
+            load = p[b, loc]
+            ip0, ip1, wp = _bracket_1(log_loads, np.log(max(load, 1e-300)))
+            dx = log_loads[ip1] - log_loads[ip0]
+            t2 = wp * wp
+            t3 = t2 * wp
+            hp0 = 2 * t3 - 3 * t2 + 1
+            hp1 = (t3 - 2 * t2 + wp) * dx
+            hp2 = -2 * t3 + 3 * t2
+            hp3 = (t3 - t2) * dx
+            scale = load / load0 if load < load0 else 1.0
+            ie0, ie1, we = _bracket_1(log_factors, np.log(factor[b, loc]))
+            dx = log_factors[ie1] - log_factors[ie0]
+            t2 = we * we
+            t3 = t2 * we
+            he0 = 2 * t3 - 3 * t2 + 1
+            he1 = (t3 - 2 * t2 + we) * dx
+            he2 = -2 * t3 + 3 * t2
+            he3 = (t3 - t2) * dx
+            for q in range(n_need):
+                j = needed[q]
+                for d in range(n_dep):
+                    v0 = (hp0 * values[ie0, ip0, j, d] + hp1 * slope[ie0, ip0, j, d]
+                          + hp2 * values[ie0, ip1, j, d] + hp3 * slope[ie0, ip1, j, d])
+                    if n_f == 1:
+                        resp[j, d] = v0 * scale
+                        continue
+                    d0 = (1.0 - wp) * slope_e[ie0, ip0, j, d] + wp * slope_e[ie0, ip1, j, d]
+                    v1 = (hp0 * values[ie1, ip0, j, d] + hp1 * slope[ie1, ip0, j, d]
+                          + hp2 * values[ie1, ip1, j, d] + hp3 * slope[ie1, ip1, j, d])
+                    d1 = (1.0 - wp) * slope_e[ie1, ip0, j, d] + wp * slope_e[ie1, ip1, j, d]
+                    resp[j, d] = (he0 * v0 + he1 * d0 + he2 * v1 + he3 * d1) * scale
+            for ie in range(n_e):
+                one = w_ptr[ie + 1] - w_ptr[ie] == 1
+                if n_sub > 0:
+                    for s in range(n_sub):
+                        s_eff[s] = 0.0
+                    for k in range(w_ptr[ie], w_ptr[ie + 1]):
+                        j = w_j[k]
+                        w = w_w[k]
+                        for s in range(n_sub):
+                            c = resp[j, s] * kfac[s]
+                            s_eff[s] = s_eff[s] + w * np.sign(c) * np.abs(c) ** inv_expo
+                        if j == j_centre[ie]:
+                            for s in range(n_sub):
+                                if resp[j, s] < 0:
+                                    neg_strain[loc] = True
+                    # strain hardening in equivalent passes: with eps_p = c N^k and
+                    # c = sgn(S) |S|^k, the next block's N_eq = (|eps_p| / |c'|)^(1/k) is
+                    # N |S| / |S'|, so no power is taken per block and horizon; eps_p is formed
+                    # once after the last block (equal to the vectorised form to round-off)
+                    for s in range(n_sub):
+                        s_new = s_eff[s]
+                        if s_new != 0:
+                            ratio = np.abs(s_last[ie, s]) / np.abs(s_new)
+                            for h in range(n_h):
+                                n_acc[ie, h, s] = n_acc[ie, h, s] * ratio + reps[h, b]
+                            s_last[ie, s] = s_new
+                for k in range(w_ptr[ie], w_ptr[ie + 1]):
+                    j = w_j[k]
+                    w = w_w[k]
+                    for h in range(n_h):
+                        n = reps[h, b] * w
+                        for u in range(n_un):
+                            asym = gran_k[u] * resp[j, n_sub + u]
+                            delta_gr[ie, h, u, loc] = _tl_1(delta_gr[ie, h, u, loc], asym, n,
+                                                            tl_beta[u], tl_rho[u])[0]
+                        asym_top = k_sg * resp[j, n_dep - 2] * sg_ratio
+                        asym_probe = k_sg * resp[j, n_dep - 1] * sg_ratio
+                        new_top, ok, n_tot = _tl_1(top[ie, h, loc], asym_top, n, sg_beta,
+                                                   sg_rho)
+                        if one:
+                            if ok:
+                                probe[ie, h, loc] = asym_probe * np.exp(
+                                    -((sg_rho / n_tot) ** sg_beta))
+                        else:
+                            probe[ie, h, loc] = _tl_1(probe[ie, h, loc], asym_probe, n,
+                                                      sg_beta, sg_rho)[0]
+                        top[ie, h, loc] = new_top
+        for ie in range(n_e):
+            for s in range(n_sub):
+                c = np.sign(s_last[ie, s]) * np.abs(s_last[ie, s]) ** expo
+                for h in range(n_h):
+                    plastic[ie, h, s, loc] = c * n_acc[ie, h, s] ** expo
+
+
+def warm() -> None:
+    """Compile :func:`_mepdg_blocks` (or load it from numba's cache) on a tiny case, so that a
+    timed run or a fresh worker does not pay for it (benchmarks call this first)."""
+    one = np.ones((1, 1, 1, 3))
+    z1 = np.zeros(1)
+    _mepdg_blocks(one, one, one, z1, z1, 1.0, np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)),
+                  np.array([0, 1], dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1),
+                  np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1), 0.5,
+                  np.zeros(0), np.zeros(0), np.zeros(0), 1.0, 1.0, 1.0, 1.0,
+                  np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 0, 1)), np.zeros((1, 1, 1)),
+                  np.zeros((1, 1, 1)), np.zeros(1, dtype=np.bool_))
 
 
 def _tseng_lytton_step(delta, asym, n, beta, rho):

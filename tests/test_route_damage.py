@@ -244,3 +244,63 @@ def test_bad_inputs_name_the_parameter():
         rd.location_damage("mepdg", FLEX, uniform(), REPS, pressure_pa=Q, speed_m_s=np.ones(3))
     with pytest.raises(InputError, match="structure"):
         rd.location_damage("mepdg", None, uniform(), REPS, pressure_pa=Q)
+
+
+TWO_AC = PavementStructure(
+    "two asphalt layers",
+    (
+        Layer("asphalt", 0.05, 4000e6, 0.35, temperature_c=30.0),
+        Layer("asphalt", 0.12, 2500e6, 0.35, temperature_c=22.0),
+        Layer("granular", 0.25, 300e6, 0.35, moisture_content_pct=6.0),
+        Layer("granular", 0.20, 150e6, 0.40, moisture_content_pct=9.0),
+        Layer("subgrade", None, 45e6, 0.45, moisture_content_pct=18.0),
+    ),
+)
+
+
+@pytest.mark.parametrize("structure", [FLEX, TWO_AC], ids=["flex", "two_ac"])
+@pytest.mark.parametrize("kw", [
+    {},
+    {"wander_sd_m": 0.25},
+    {"layout": "dual", "dual_spacing_m": 0.34},
+    {"layout": "dual", "dual_spacing_m": 0.34, "wander_sd_m": 0.2},
+    {"speed": True},
+], ids=["guided", "wander", "dual", "dual_wander", "speeds"])
+def test_compiled_mepdg_accumulation_equals_the_vectorised_form(structure, kw, monkeypatch):
+    """The compiled block loop (location by location, asphalt hardening carried in equivalent
+    passes) gives the vectorised numpy loop's ruts to round-off, on random loads with zero
+    loads, zero repetitions, slow speeds and sign changes of the near-surface strain."""
+    rng = np.random.default_rng(11)
+    n_b, n_loc = 9, 37
+    p = rng.uniform(5e3, 80e3, size=(n_b, n_loc))
+    p[2, :5] = 0.0                      # a wheel off the ground
+    reps = rng.uniform(0.0, 2e5, size=(3, n_b))
+    reps[:, 4] = 0.0                    # a block no horizon has
+    kw = dict(kw)
+    if kw.pop("speed", False):
+        kw["speed_m_s"] = rng.uniform(0.1, 20.0, size=(n_b, n_loc))
+    args = ("mepdg", structure, p, reps)
+    fast = rd.location_damage(*args, pressure_pa=Q, **kw)
+    monkeypatch.setattr(rd, "_mepdg_accumulate", rd._mepdg_accumulate_vectorised)
+    ref = rd.location_damage(*args, pressure_pa=Q, **kw)
+    for name in ("total_rut", "asphalt_rut", "granular_rut", "subgrade_rut"):
+        a, b = fast[name], ref[name]
+        np.testing.assert_allclose(a.values, b.values, rtol=1e-11, atol=1e-13 * np.nanmax(
+            np.abs(b.values)), equal_nan=True)
+        np.testing.assert_array_equal(a.valid, b.valid)
+        assert a.validity_note == b.validity_note
+    np.testing.assert_array_equal(fast.lateral_position_m, ref.lateral_position_m)
+    assert np.nanmax(ref["total_rut"].values) > 0
+
+
+def test_the_compiled_block_loop_has_one_signature():
+    """Every structure, layout, wander and speed, and warm(), use one compiled specialisation
+    of the kernel (a second would cost each fresh worker another compile or cache load)."""
+    rd.warm()
+    p = np.full((2, 3), 5e4)
+    rd.location_damage("mepdg", FLEX, p, np.ones((1, 2)), pressure_pa=Q)
+    rd.location_damage("mepdg", TWO_AC, p, np.ones((1, 2)), pressure_pa=Q, wander_sd_m=0.2,
+                       speed_m_s=np.full((2, 3), 5.0))
+    rd.location_damage("mepdg", FLEX, p, np.ones((1, 2)), pressure_pa=Q, layout="dual",
+                       dual_spacing_m=0.34)
+    assert len(rd._mepdg_blocks.signatures) == 1
