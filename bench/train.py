@@ -111,6 +111,26 @@ def main(argv=None):
         print(f"{control.PROPOSED}, output every 5 steps, {label:38s}: "
               f"{args.seconds / el:5.0f} x real time, result {_result_bytes(r) / 1e6:7.1f} MB")
     print(f"  ({args.seconds:g} s at 1 kHz; the route's cells: {grid.n_cells} x 12 wheels)")
+    # a trip with stops, as a route's: the route's settings with and without the hold at rest
+    stops = stop_and_go(args.seconds, dt)
+    left_s, right_s = road.two_tracks(float(stops.chainage[-1]) + 60.0, 0.05, "B", seed=2)
+    standing = float(np.mean(stops.speed == 0.0))
+    print(f"a trip with stops ({args.seconds:g} s: 700 m between stops, 50 km/h, 1.0 / 1.2 m/s^2, "
+          f"{STOP_DWELL_S:g} s dwell; standing {100 * standing:.0f} % of the time), RK2, in-loop "
+          "sums, floor only:")
+    grid_s = train.LoadGrid(float(stops.chainage[-1]) + 35.0, 0.5, ((0.0, 700.0),))
+    for s in control.STRATEGIES:
+        el = {}
+        for hold in (False, True):
+            el[hold] = np.inf
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                train.simulate(params, s, left_s, right_s, stops, dt, output_every=5,
+                               load_grid=grid_s, series=False, integrator="rk2",
+                               hold_at_rest=hold)
+                el[hold] = min(el[hold], time.perf_counter() - t0)
+        print(f"  {s:20s} integrated throughout {args.seconds / el[False]:5.0f} x real time, "
+              f"held at rest (route) {args.seconds / el[True]:5.0f} x ({el[False] / el[True]:.2f} x)")
     # accuracy of the route's integrator against RK4 on this case, per strategy
     print("RK2 against RK4 (max over wheels / floor points of the relative rms difference):")
     for s in control.STRATEGIES:
@@ -124,6 +144,29 @@ def main(argv=None):
         dt_ = np.max(np.abs(rms(b.tyre_force_dynamic) / rms(a.tyre_force_dynamic) - 1))
         df = np.max(np.abs(rms(b.floor_acceleration) / rms(a.floor_acceleration) - 1))
         print(f"  {s:20s} tyre load {dt_:8.1e}   floor acceleration {df:8.1e}")
+
+
+STOP_DWELL_S = 20.0
+"""Dwell at each stop of :func:`stop_and_go` [s]."""
+
+
+def stop_and_go(seconds: float, dt: float, spacing_m: float = 700.0, v_max: float = 50 / 3.6,
+                accel: float = 1.0, decel: float = 1.2) -> train.Trajectory:
+    """A trip of ``seconds`` from stop to stop: accelerate, cruise, brake, dwell."""
+    t_acc, t_dec = v_max / accel, v_max / decel
+    cruise = (spacing_m - 0.5 * v_max * (t_acc + t_dec)) / v_max
+    cycle_t = [0.0, t_acc, t_acc + cruise, t_acc + cruise + t_dec,
+               t_acc + cruise + t_dec + STOP_DWELL_S]
+    period = cycle_t[-1]
+    t = np.arange(0.0, seconds, dt)
+    phase = np.mod(t, period)
+    v = np.interp(phase, cycle_t, [0.0, v_max, v_max, 0.0, 0.0])
+    a = np.select([phase < cycle_t[1], phase < cycle_t[2], phase < cycle_t[3]],
+                  [accel, 0.0, -decel], 0.0)
+    # while dwelling two speeds of 0 add exactly 0: the chainage stands still, as the kernel's
+    # hold at rest asks
+    x = 35.0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+    return train.Trajectory(t, x, v, a)
 
 
 def _result_bytes(r) -> int:

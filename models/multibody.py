@@ -700,7 +700,7 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
               cell_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_d, seg_f2,
-              seg_max, rk2):
+              seg_max, rk2, rest_v, rest_a):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
     Parameters (arrays as built by :meth:`MultibodySystem.compile`, plus):
@@ -723,6 +723,13 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
     cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
     F^2 ds, ``seg_max`` the largest F where ds > 0).
     rk2 : integrate with the explicit midpoint rule (two right-hand sides a step), not RK4.
+    rest_v, rest_a : the train at rest (0: never). Once the train stands (chainage and load
+    signal the same at the next step) with every coordinate's velocity below ``rest_v`` and
+    acceleration below ``rest_a`` (SI, m or rad), the state is held until the train moves
+    again: no right-hand side is evaluated, no controller sample taken, and every stored step
+    repeats the last evaluation's outputs (tyre forces, sensors, sums, counts). The held state
+    differs from the integrated one by less than the motion it would still have, about
+    ``rest_v`` x its decay time.
 
     Returns (max |G q| [m], max |G q'| [m/s]) over all steps: the constraint drift.
 
@@ -791,12 +798,18 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
             off_road[t] += 1
     s1 = 0.0
     sm = 0.0
+    held = False  # the state is at rest and held (see rest_v)
     for i in range(n_steps):
         s0 = signal[i]
         sample = i % hold == 0
         last = i == n_steps - 1
         changed = False
         stage = 0
+        if held:
+            if not last and chainage[i + 1] == chainage[i] and signal[i + 1] == s0:
+                stage = 1  # bookkeeping only
+            else:
+                held = False
         while stage <= 4:
             # stage 0: the state now, with the damping in force until now (what the sensors
             # read); stage 1: the same state with the damping from now on (RK4's first slope);
@@ -813,7 +826,9 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                 src = 1
                 rrow = 1
                 sg = sm
-            if stage == 1:
+            if held:
+                pass  # the last evaluation's outputs stand
+            elif stage == 1:
                 if changed:
                     # same state as stage 0: only damper forces differ; add the change
                     for d in range(nd):
@@ -1015,6 +1030,17 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                     if out:
                         off_road[t] += 1
                     rb[1, t] = 0.5 * (rb[0, t] + z)
+                if held:
+                    for t in range(nt):
+                        rb[0, t] = rb[2, t]
+                    break
+                if rest_v > 0.0 and chainage[i + 1] == chainage[i] and s1 == s0:
+                    # standing: hold the state from the next step on once it is at rest
+                    held = True
+                    for j in range(n):
+                        if abs(vb[0, j]) >= rest_v or abs(kv[1, j]) >= rest_a:
+                            held = False
+                            break
                 for j in range(n):
                     kq[0, j] = vb[0, j]
                     qb[1, j] = qb[0, j] + h2 * kq[0, j]
@@ -1057,7 +1083,7 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         hold: int, tau: float, u: float, gain, every: int = 1,
         baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0, *, series: bool = True,
         speed=None, cell_dx: float = 0.0, n_cells: int = 0, segments=None,
-        method: str = "rk4") -> dict:
+        method: str = "rk4", rest: tuple[float, float] | None = None) -> dict:
     """Allocate outputs and call :func:`integrate`; returns a dict of arrays.
 
     ``codes`` is one strategy code (row of :data:`models.control.LAWS`) per damper, or one for
@@ -1072,7 +1098,8 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     ``cell_dx`` [m] with ``n_cells`` and ``segments`` (rows of [start, end) chainage [m],
     increasing) ask for the in-loop sums of :func:`integrate`, returned as ``cell_d``,
     ``cell_f``, ``cell_s`` (tyres x cells) and ``seg_d``, ``seg_f2``, ``seg_max`` (tyres x
-    segments).
+    segments). ``rest`` = (velocity, acceleration) holds the state of a train at rest
+    (:func:`integrate`'s ``rest_v``, ``rest_a``); None: every step is integrated.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -1116,7 +1143,7 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         float(cell_dx) if n_cells else 1.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
         np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
         sums["seg_d"], sums["seg_f2"], sums["seg_max"],
-        method == "rk2")
+        method == "rk2", float(rest[0]) if rest else 0.0, float(rest[1]) if rest else 0.0)
     out = dict(counts)
     out.update(sums)
     start = 0

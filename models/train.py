@@ -45,6 +45,13 @@ TRAIN_HEIGHT_M = 3.4
 SIDES = ("left", "right")
 AXLES = ("axle1", "axle2")
 
+REST_VELOCITY = 1e-6
+"""A coordinate at rest moves slower than this [m/s or rad/s] (``simulate(hold_at_rest=True)``)."""
+
+REST_ACCELERATION = 1e-5
+"""... and accelerates less than this [m/s^2 or rad/s^2]: four orders of magnitude below the
+threshold of perception of whole-body vibration (ISO 2631-1 Annex C, about 0.01 m/s^2)."""
+
 
 def box_inertia(mass: float, length_m: float, width_m: float,
                 height_m: float) -> tuple[float, float]:
@@ -817,7 +824,8 @@ def _tracks(road_left, road_right):
 def simulate(params: TrainParams, strategy: str, road_left, road_right, trajectory: Trajectory,
              dt: float, *, output_every: int = 1, wheel_delays: bool = True,
              law_params: LawParams | None = None, load_grid: LoadGrid | None = None,
-             series: bool = True, integrator: str = "rk4", **options) -> TrainResult:
+             series: bool = True, integrator: str = "rk4", hold_at_rest: bool = False,
+             **options) -> TrainResult:
     """Simulate the train with damper strategy ``strategy`` at every corner.
 
     Parameters
@@ -855,6 +863,12 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     integrator : {"rk4", "rk2"}
         Classical Runge-Kutta (default; four right-hand sides a step) or the explicit midpoint
         rule (two; see ``bench/train.py`` for its accuracy against RK4).
+    hold_at_rest : bool
+        False (default): integrate every step. True: while the train stands (nose chainage and
+        acceleration unchanged) and the state has come to rest (every velocity below
+        :data:`REST_VELOCITY`, every acceleration below :data:`REST_ACCELERATION`), hold the
+        state instead of integrating it, until the train moves again; the stored steps repeat
+        the outputs at rest. A route's trip stands a third of its time; this skips most of it.
 
     Returns
     -------
@@ -907,7 +921,8 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
                  cell_dx=grid.cell_m if grid is not None else 0.0,
                  n_cells=grid.n_cells if grid is not None else 0,
                  segments=grid.segments if grid is not None else None,
-                 method=integrator)
+                 method=integrator,
+                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None)
     sums = None if grid is None else LoadSums(
         grid, out["cell_d"], out["cell_f"], out["cell_s"], out["seg_d"], out["seg_f2"],
         out["seg_max"])

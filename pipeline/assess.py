@@ -508,6 +508,7 @@ def prepare(route_dir, strategies: Sequence[str] = STRATEGIES, years: Sequence[i
         "segments": [dataclasses.asdict(s) for s in cfg.segments],
         "road_seed": cfg.road.seed, "road_dx_m": cfg.road.dx_m, "dt_s": VEHICLE_DT_S,
         "integrator": VEHICLE_INTEGRATOR,
+        "hold_at_rest": _hold_at_rest(),
         "vehicle": f"models.train.TrainParams, {cfg.vehicle.describe()}",
         "damage": dataclasses.asdict(cfg.damage),
         "control": dataclasses.asdict(cfg.control),
@@ -584,6 +585,25 @@ about 1e-4 (continuous laws) and as much as RK4's own at that step from a 0.5 ms
 (switching laws, 0.3-1 %, where a switch instant moves by a step); ``bench/train.py``."""
 
 
+def _hold_at_rest() -> dict | None:
+    """The run parameters' record of :data:`VEHICLE_HOLD_AT_REST`: its tolerances."""
+    if not VEHICLE_HOLD_AT_REST:
+        return None
+    from models.train import REST_ACCELERATION, REST_VELOCITY
+
+    return {"velocity": REST_VELOCITY, "acceleration": REST_ACCELERATION}
+
+
+VEHICLE_HOLD_AT_REST = True
+"""A route's train holds its state while it stands at rest (``models.train.simulate(...,
+hold_at_rest=True)``): a trip stands about a third of its time, and integrating a state at rest
+costs as much as one in motion. Passive: results change by about 1e-7 (relative); switching
+laws: by as much as a road 1e-12 m higher changes them (1-3 % per cell and segment, 1e-4 in rms
+floor acceleration: their switch decisions on round-off velocities decide the rest), and their
+switch counts no longer include the chatter at rest (valves switching on velocities of 1e-16
+m/s, a quarter of all switches of an 18 km trip)."""
+
+
 def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
                 trajectory: pd.DataFrame) -> dict[str, pd.DataFrame]:
     """Simulate the train with one strategy over one sample trip; reduce to dataset rows.
@@ -606,7 +626,8 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
                          output_every=OUTPUT_EVERY, controller=cfg.control.options(),
                          law_params=cfg.control.law_params(strategy), load_grid=grid,
-                         series=False, integrator=VEHICLE_INTEGRATOR)
+                         series=False, integrator=VEHICLE_INTEGRATOR,
+                         hold_at_rest=VEHICLE_HOLD_AT_REST)
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     ls = res.load_sums
     wl = segment_wheel_loads_from_sums(ls.segment_distance_m, ls.segment_force2_distance_n2_m,

@@ -268,7 +268,13 @@ def train_objectives(cfg, cases: Sequence[TuneCase], strategy: str,
     cases as the surrogate's.
     """
     from models import train
-    from pipeline.assess import OUTPUT_EVERY, VEHICLE_INTEGRATOR, fft_length, route_road
+    from pipeline.assess import (
+        OUTPUT_EVERY,
+        VEHICLE_HOLD_AT_REST,
+        VEHICLE_INTEGRATOR,
+        fft_length,
+        route_road,
+    )
 
     params = cfg.vehicle.train_params()
     left, right = route_road(cfg, track_m=params.track_m)
@@ -281,7 +287,7 @@ def train_objectives(cfg, cases: Sequence[TuneCase], strategy: str,
         tr = train.Trajectory.from_frame(c.trajectory, DT_S)
         res = train.simulate(params, strategy, left, right, tr, DT_S, output_every=OUTPUT_EVERY,
                              controller=ctrl, law_params=law_params,
-                             integrator=VEHICLE_INTEGRATOR)
+                             integrator=VEHICLE_INTEGRATOR, hold_at_rest=VEHICLE_HOLD_AT_REST)
         road.append(float(np.mean([_distance_rms(f, res.speed)
                                    for f in res.tyre_force_dynamic])))
         idx = [i for i, n in enumerate(res.floor_point_names) if n.startswith(lead)]

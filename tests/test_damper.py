@@ -91,7 +91,8 @@ def test_lag_zero_and_no_dwell_reproduce_the_ideal_damper_exactly():
     res = train.simulate(params, "improved-sh-gh-add", left, right,
                          train.Trajectory.from_frame(traj, assess.VEHICLE_DT_S),
                          assess.VEHICLE_DT_S, output_every=assess.OUTPUT_EVERY,
-                         integrator=assess.VEHICLE_INTEGRATOR)
+                         integrator=assess.VEHICLE_INTEGRATOR,
+                         hold_at_rest=assess.VEHICLE_HOLD_AT_REST)
     wl = assess.segment_wheel_loads(res.wheel_chainage, res.tyre_force_dynamic, res.wheel_names,
                                     res.static_wheel_load, cfg.segments)
     assert len(wl) > 0

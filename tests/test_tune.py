@@ -134,7 +134,8 @@ def test_tuned_parameters_round_trip_through_route_toml_into_a_run(tmp_path):
                          train.Trajectory.from_frame(traj, assess.VEHICLE_DT_S),
                          assess.VEHICLE_DT_S, output_every=assess.OUTPUT_EVERY,
                          controller=cfg.control.options(), law_params=lp,
-                         integrator=assess.VEHICLE_INTEGRATOR)
+                         integrator=assess.VEHICLE_INTEGRATOR,
+                         hold_at_rest=assess.VEHICLE_HOLD_AT_REST)
     assert res.params.c_min == 4100.0 and res.params.c_max == 21000.0
     assert float(res.damping.max()) <= 21000.0 + 1e-9
     assert float(res.damping.min()) >= 4100.0 - 1e-9
