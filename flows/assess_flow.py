@@ -34,20 +34,21 @@ from pipeline.config import RouteConfig, SumoConfig, load_route
 
 
 def traffic_key(context, parameters) -> str:
-    """Cache key of a SUMO trip: inputs, code, version, the job (pattern, demand, dwell, seed)."""
+    """Cache key of a pattern's SUMO trips: inputs, code, version, the jobs (pattern, demand,
+    dwell, seed of each trip)."""
     p = parameters
-    return assess.provenance_key("traffic", p["input_hashes"], p["job"])
+    return assess.provenance_key("traffic", p["input_hashes"], list(p["jobs"]))
 
 
 def vehicle_key(context, parameters) -> str:
-    """Cache key of a pattern's vehicle runs: inputs, code, version, pattern, strategy, trips.
+    """Cache key of a day type's vehicle runs: inputs, code, version, strategy and the runs'
+    traffic jobs (pattern, trip, demand, dwell, seed).
 
-    The trajectory arguments are determined by the inputs and the trips' seeds, so they are not
-    hashed (DataFrames hash badly).
+    The trajectory arguments are determined by the inputs and the jobs, so they are not hashed
+    (DataFrames hash badly).
     """
     p = parameters
-    return assess.provenance_key("vehicle", p["input_hashes"], p["pattern"], p["strategy"],
-                                 list(p["trips"]))
+    return assess.provenance_key("vehicle", p["input_hashes"], p["strategy"], list(p["jobs"]))
 
 
 CACHE_DAYS = 30
@@ -94,34 +95,44 @@ def retry_unless_bad_input(task, task_run, state) -> bool:
     return not isinstance(exc, InputError)
 
 
-@task(name="simulate-traffic", task_run_name="traffic {job[pattern]} trip {job[trip]}",
+@task(name="simulate-traffic", task_run_name="traffic {pattern} trips {trips}",
       cache_key_fn=traffic_key, cache_expiration=timedelta(days=CACHE_DAYS),
       persist_result=True, retries=1, retry_delay_seconds=2,
       retry_condition_fn=retry_unless_bad_input)
-def simulate_traffic(sumo: SumoConfig, input_hashes: dict, job: dict,
-                     cache_dir: str | None = None):
-    """One SUMO sample trip of a pattern (``input_hashes``, the traffic stage's
-    :func:`pipeline.assess.stage_hashes`, keys the cache)."""
-    return assess.run_traffic(sumo, job, cache_dir=cache_dir)
+def simulate_traffic(sumo: SumoConfig, input_hashes: dict, pattern: str, trips: list,
+                     jobs: list, cache_dir: str | None = None) -> list:
+    """The SUMO sample trips of a pattern, one after the other (``input_hashes``, the traffic
+    stage's :func:`pipeline.assess.stage_hashes`, keys the cache; ``trips`` names the task).
+
+    One task per pattern, not per trip, for the reason :func:`simulate_vehicle` gives: a demo
+    trip is 1-3 s of SUMO, a Prefect task about 0.1 s on top. Each trip still runs in a
+    SUMO worker process of its own.
+    """
+    return [assess.run_traffic(sumo, job, cache_dir=cache_dir) for job in jobs]
 
 
-@task(name="simulate-vehicle", task_run_name="simulate {pattern} {strategy} trips {trips}",
+@task(name="simulate-vehicle",
+      task_run_name="simulate {day_type} {strategy} ({n_runs} trips)",
       cache_key_fn=vehicle_key, cache_expiration=timedelta(days=CACHE_DAYS),
       persist_result=True)
-def simulate_vehicle(config: RouteConfig, input_hashes: dict, pattern: str, strategy: str,
-                     trips: list, trajectories: list) -> list:
-    """The train with one damper strategy over each sample trip of a pattern
-    (``input_hashes``, the vehicle stage's :func:`pipeline.assess.stage_hashes`, keys the
-    cache).
+def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, strategy: str,
+                     n_runs: int, jobs: list, trajectories: list) -> list:
+    """The train with one damper strategy over every sample trip of a day type
+    (``input_hashes``, the vehicle stage's :func:`pipeline.assess.stage_hashes`, and the runs'
+    traffic ``jobs`` key the cache; ``n_runs`` names the task).
 
-    One task per pattern and strategy, not per trip: a Prefect task costs about 0.1 s of wall
-    time on top of its work here (``bench/prefect_overhead.py``), a vehicle run on the demo a
-    second or two; a pattern's 3 nightly sample trips make a task of 4-5 s. A new strategy
-    still runs only its own tasks.
+    ``trajectories`` holds one list per pattern, in the order the patterns first appear in
+    ``jobs``. One task per day type and strategy, not per trip:
+    a Prefect task costs about 0.1 s of wall time on top of its work here
+    (``bench/prefect_overhead.py``) and a demo vehicle run one or two seconds. A new strategy
+    still runs only its own tasks; a changed pavement, none.
     """
     _fault_injection("simulate-vehicle")
-    return [assess.run_vehicle(config, pattern, strategy, k, t)
-            for k, t in zip(trips, trajectories)]
+    flat = [t for bundle in trajectories for t in bundle]
+    if len(flat) != len(jobs):
+        raise RuntimeError(f"{len(jobs)} runs but {len(flat)} trajectories")
+    return [assess.run_vehicle(config, job["pattern"], strategy, job["trip"], t)
+            for job, t in zip(jobs, flat)]
 
 
 @task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE)
@@ -242,9 +253,11 @@ def assess_route(route_dir: str, out_dir: str = "out",
             return [f.result() for f in traj_futures], [f.result() for f in case_futures]
 
         trajectories, cases = assess.simulate_all(
-            plan, lambda job: traffic.submit(plan.config.sumo, t_hashes, job),
-            lambda p, s, ks, tfs: vehicle.submit(plan.config, v_hashes, p, s, ks, tfs), gather,
-            per_pattern=True)
+            plan, lambda p, jobs: traffic.submit(plan.config.sumo, t_hashes, p,
+                                                 [j["trip"] for j in jobs], jobs),
+            lambda day, s, jobs, tfs: vehicle.submit(plan.config, v_hashes, day, s, len(jobs),
+                                                     jobs, tfs),
+            gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
         dmg = assess.damage_all(plan, cases, compute_damage.submit,
                                 lambda futures: [f.result() for f in futures])

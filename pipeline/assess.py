@@ -676,41 +676,63 @@ def _front(df: pd.DataFrame, tag: dict) -> pd.DataFrame:
 
 def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
                  gather: Callable[[list, list], tuple[list, list]] | None = None, *,
-                 per_pattern: bool = False) -> tuple[list, list]:
+                 bundled: bool = False) -> tuple[list, list]:
     """The fan-out of a run, written once: every SUMO trip, then every (trip, strategy).
 
     Parameters
     ----------
     plan : Plan
-    traffic_call : callable ``(job) -> trajectory or a future of it``
+    traffic_call : callable ``(job) -> trajectory or a future of it``; ``bundled``:
+        ``(pattern, jobs) -> trajectories`` (a list in the order of ``jobs``, or a future of
+        it), once per pattern
     vehicle_call : callable ``(pattern, strategy, trip, trajectory or its future) -> case``;
-        with ``per_pattern``, ``(pattern, strategy, trips, trajectories or their futures) ->
-        cases`` (a list, or a future of it), once per pattern and strategy
+        ``bundled``: ``(day_type, strategy, jobs, trajectories) -> cases``, once per day type
+        and strategy, where ``jobs`` are the traffic jobs of the day type's sample trips, a
+        pattern's together, and ``trajectories`` holds what ``traffic_call`` returned for each
+        of its patterns (in the order of ``jobs``); it returns the cases in the order of
+        ``jobs`` (a list, or a future of it)
     gather : callable ``(trajectories, cases) -> (trajectories, cases)``, optional
         Turns what the calls returned into values (e.g. waits on futures); default: they are
-        values already.
-    per_pattern : bool
-        One vehicle call for all sample trips of a pattern with a strategy (fewer, larger tasks
-        where each task has a fixed cost, as in Prefect), instead of one per trip.
+        values already. ``bundled``: both lists hold the calls' lists.
+    bundled : bool
+        Fewer, larger calls, for an executor with a fixed cost per task (Prefect): one traffic
+        call per pattern over its sample trips, one vehicle call per day type and strategy over
+        all of the day type's trips, instead of one per trip. A new strategy still runs only
+        its own calls.
 
     Returns
     -------
     (trajectories, cases) in the order of ``plan.traffic_jobs`` x ``plan.strategies``, either
     way.
     """
-    trajs = [traffic_call(job) for job in plan.traffic_jobs]
-    if not per_pattern:
+    if not bundled:
+        trajs = [traffic_call(job) for job in plan.traffic_jobs]
         cases = [vehicle_call(job["pattern"], s, job["trip"], t)
                  for job, t in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
         return gather(trajs, cases) if gather is not None else (trajs, cases)
-    groups: dict[str, list[int]] = {}
+    by_pattern: dict[str, list[int]] = {}
     for i, job in enumerate(plan.traffic_jobs):
-        groups.setdefault(job["pattern"], []).append(i)
-    calls = [(idx, s, vehicle_call(pattern, s, [plan.traffic_jobs[i]["trip"] for i in idx],
-                                   [trajs[i] for i in idx]))
-             for pattern, idx in groups.items() for s in plan.strategies]
+        by_pattern.setdefault(job["pattern"], []).append(i)
+    t_calls = {pattern: traffic_call(pattern, [plan.traffic_jobs[i] for i in idx])
+               for pattern, idx in by_pattern.items()}
+    by_day: dict[str, list[str]] = {}
+    for pattern, idx in by_pattern.items():
+        by_day.setdefault(plan.traffic_jobs[idx[0]]["day_type"], []).append(pattern)
+    calls = []
+    for day, patterns in by_day.items():
+        idx = [i for p in patterns for i in by_pattern[p]]
+        jobs = [plan.traffic_jobs[i] for i in idx]
+        for s in plan.strategies:
+            calls.append((idx, s, vehicle_call(day, s, jobs, [t_calls[p] for p in patterns])))
     bundles = [c[2] for c in calls]
-    trajs, bundles = gather(trajs, bundles) if gather is not None else (trajs, bundles)
+    t_bundles, bundles = gather(list(t_calls.values()), bundles) if gather is not None \
+        else (list(t_calls.values()), bundles)
+    trajs: list = [None] * len(plan.traffic_jobs)
+    for idx, t_bundle in zip(by_pattern.values(), t_bundles):
+        if len(t_bundle) != len(idx):
+            raise RuntimeError(f"a traffic call for {len(idx)} trips returned {len(t_bundle)}")
+        for i, traj in zip(idx, t_bundle):
+            trajs[i] = traj
     ns = len(plan.strategies)
     pos = {s: k for k, s in enumerate(plan.strategies)}
     cases: list = [None] * (len(plan.traffic_jobs) * ns)

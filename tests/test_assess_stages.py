@@ -156,22 +156,36 @@ def test_route_road_is_fixed_by_seed_and_follows_segment_classes():
     assert rms(by_id["S03"]) > rms(by_id["S01"]) > rms(by_id["S04"])
 
 
-def test_simulate_all_per_pattern_gives_the_per_trip_order():
-    """One vehicle call per (pattern, strategy) over its trips (the flow's task size) returns the
-    cases in the same order as one call per (trip, strategy)."""
+def test_simulate_all_bundled_gives_the_per_trip_order():
+    """One traffic call per pattern and one vehicle call per (day type, strategy) over its
+    trips (the flow's task size) return the trajectories and cases in the same order as one
+    call per trip and per (trip, strategy), with the jobs of a pattern interleaved."""
     import types
 
-    jobs = [{"pattern": p, "trip": k} for p in ("a", "b") for k in range(3)]
+    day = {"a": "weekday", "b": "weekend", "c": "weekday"}
+    jobs = [{"pattern": p, "trip": k, "day_type": day[p]} for k in range(3) for p in "abc"]
     plan = types.SimpleNamespace(traffic_jobs=jobs, strategies=["s1", "s2"])
     traffic = lambda job: f"{job['pattern']}{job['trip']}"  # noqa: E731
     _, per_trip = assess.simulate_all(plan, traffic, lambda p, s, k, t: (p, s, k, t))
     calls = []
 
-    def bundle(p, s, ks, ts):
-        calls.append((p, s, tuple(ks)))
-        return [(p, s, k, t) for k, t in zip(ks, ts)]
+    def bundle(d, s, js, bundles):
+        runs = tuple((j["pattern"], j["trip"]) for j in js)
+        calls.append((d, s, runs))
+        flat = [t for b in bundles for t in b]
+        return [(p, s, k, t) for (p, k), t in zip(runs, flat)]
 
-    _, per_pattern = assess.simulate_all(plan, traffic, bundle, per_pattern=True)
-    assert per_pattern == per_trip
-    assert calls == [("a", "s1", (0, 1, 2)), ("a", "s2", (0, 1, 2)), ("b", "s1", (0, 1, 2)),
-                     ("b", "s2", (0, 1, 2))]
+    t_calls = []
+
+    def traffic_bundle(p, js):
+        t_calls.append((p, tuple(j["trip"] for j in js)))
+        return [traffic(j) for j in js]
+
+    trajs, bundled = assess.simulate_all(plan, traffic_bundle, bundle, bundled=True)
+    assert bundled == per_trip
+    assert trajs == [traffic(j) for j in jobs]
+    assert t_calls == [("a", (0, 1, 2)), ("b", (0, 1, 2)), ("c", (0, 1, 2))]
+    weekday = (("a", 0), ("a", 1), ("a", 2), ("c", 0), ("c", 1), ("c", 2))
+    weekend = (("b", 0), ("b", 1), ("b", 2))
+    assert calls == [("weekday", "s1", weekday), ("weekday", "s2", weekday),
+                     ("weekend", "s1", weekend), ("weekend", "s2", weekend)]

@@ -26,9 +26,9 @@ def _keys():
     from flows.assess_flow import traffic_key, vehicle_key
 
     hashes = {"route.toml": "ab" * 32}
-    v = vehicle_key(None, {"input_hashes": hashes, "pattern": "weekday_am_peak",
-                           "strategy": "passive", "trips": [0]})
-    t = traffic_key(None, {"input_hashes": hashes, "job": {"pattern": "p", "seed": 1}})
+    v = vehicle_key(None, {"input_hashes": hashes, "strategy": "passive",
+                           "jobs": [{"pattern": "weekday_am_peak", "trip": 0, "seed": 1}]})
+    t = traffic_key(None, {"input_hashes": hashes, "jobs": [{"pattern": "p", "seed": 1}]})
     return v, t
 
 
@@ -96,9 +96,9 @@ def _stage_keys(route):
 
     h = assess.stage_hashes(load_route(route))
     job = {"pattern": "weekday.am_peak", "seed": 1, "trip": 0}
-    return (traffic_key(None, {"input_hashes": h["traffic"], "job": job}),
-            vehicle_key(None, {"input_hashes": h["vehicle"], "pattern": "weekday.am_peak",
-                               "strategy": "passive", "trips": [0]}))
+    return (traffic_key(None, {"input_hashes": h["traffic"], "jobs": [job]}),
+            vehicle_key(None, {"input_hashes": h["vehicle"], "strategy": "passive",
+                               "jobs": [job]}))
 
 
 def test_a_pavement_change_recomputes_no_simulation_but_a_road_or_vehicle_change_does(tmp_path):

@@ -1,0 +1,89 @@
+"""SUMO's cost per trip on a generated long route, per background demand (issue 15).
+
+Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
+[--seed 0]``.
+
+Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
+corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
+SUMO trip of the train per demand (``vehicles_per_hour`` at each end of the arterial, the
+``arterial`` background model), each in this process, with every stop served for 20 s. Prints
+the wall time of each trip, the train's trip time, the vehicles in the network at the end and
+whether SUMO was still inserting cars late (``pending``: the demand is beyond what the
+signals let in). The trip's cost grows with the vehicles SUMO moves: with the demand and,
+once the corridor saturates, with its queues.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location(
+        "trackwear_bench_synthetic_route", os.path.join(_HERE, "_synthetic_route.py"))
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--length-km", type=float, default=18.0)
+    ap.add_argument("--demands", default="400,700,1000,1350,1600",
+                    help="vehicles_per_hour values, comma-separated")
+    ap.add_argument("--seed", type=int, default=0, help="traffic seed of every trip")
+    args = ap.parse_args(argv)
+    import pipeline.traffic as traffic
+    from pipeline.sumo_network import build_network, geometry_on
+
+    gen = _generator()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = gen.generate(os.path.join(tmp, "route"),
+                              gen.RouteSpec(args.length_km, day_types=1, bands=1))
+        cfg = traffic.as_sumo_config(folder)
+        net = build_network(cfg, os.path.join(tmp, "cache"))
+        geo = geometry_on(cfg, net)
+        dwell = {s: 20.0 for s in geo.stops}
+        print(f"{args.length_km:g} km, {len(geo.stops)} stops, {len(geo.signals)} signals, "
+              f"step {cfg.step_length_s:g} s, {os.cpu_count()} cores")
+        print(f"{'veh/h':>6s} {'wall s':>7s} {'trip s':>7s} {'x real':>7s} {'in net':>7s} "
+              f"{'pending':>8s}")
+        total = 0.0
+        for vph in (float(v) for v in args.demands.split(",")):
+            spec = traffic._prepare(folder, "bench", vph, dwell, args.seed,
+                                    os.path.join(tmp, "cache"))
+            seen = {}
+            drive = traffic._drive
+
+            def counting(libsumo, spec_, horizon, what, seen=seen, drive=drive):
+                rows = drive(libsumo, spec_, horizon, what)
+                seen["running"] = libsumo.vehicle.getIDCount()
+                seen["pending"] = len(libsumo.simulation.getPendingVehicles())
+                return rows
+
+            traffic._drive = counting
+            try:
+                t0 = time.perf_counter()
+                out = traffic._run_trip(spec)
+                wall = time.perf_counter() - t0
+            finally:
+                traffic._drive = drive
+            trip = float(out["time_s"][-1])
+            total += wall
+            print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
+                  f"{seen['running']:7d} {seen['pending']:8d}")
+        print(f"total {total:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
