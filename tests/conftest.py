@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+import models  # noqa: F401  (before numpy: one BLAS thread per test worker, models/__init__.py)
+
 REPO = Path(__file__).resolve().parents[1]
 DEMO = REPO / "data" / "routes" / "demo"
 PEER_GTFS = REPO.parent / "shared" / "peer" / "transitfeed-gtfs"
