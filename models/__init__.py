@@ -6,8 +6,8 @@ import os as _os
 # for its workers). trackwear parallelises over processes (a route's simulations run on a pool of
 # workers) and its linear algebra is on matrices of a few tens of rows (the train's constraint
 # projection), too small for BLAS threads to help. OpenBLAS's threads, woken by one such call,
-# busy-wait for the next: a single train simulation used 2.0 s of CPU per second of wall time
-# with two threads, 1.0 with one, at the same wall time. The variable is read when numpy loads
+# busy-wait for the next: ``bench/train.py`` used 174-183 % CPU with two threads, 101 % with one,
+# at the same wall time within this machine's noise. The variable is read when numpy loads
 # its BLAS, so this runs before numpy is imported; ``pipeline`` and ``flows`` import this package
 # first for that reason.
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -460,6 +460,10 @@ def _hermite(t, nodes, i0, i1):
     return (2 * t3 - 3 * t2 + 1, (t3 - 2 * t2 + t) * dx, -2 * t3 + 3 * t2, (t3 - t2) * dx)
 
 
+_hermite_1 = numba.njit(cache=True, inline="always")(_hermite)
+"""The compiled :func:`_hermite`, for one value (the MEPDG kernel's interpolation)."""
+
+
 def _bracket(nodes_log: np.ndarray, u: np.ndarray):
     n = len(nodes_log)
     if n == 1:
@@ -1060,15 +1064,6 @@ def _bracket_1(nodes_log, u):
 
 
 @numba.njit(cache=True, inline="always")
-def _hermite_1(w, dx):
-    """:func:`_hermite` of one value: the cubic Hermite weights (values at i0, slope at i0,
-    value at i1, slope at i1) at fraction ``w`` of an interval of width ``dx``."""
-    t2 = w * w
-    t3 = t2 * w
-    return 2 * t3 - 3 * t2 + 1, (t3 - 2 * t2 + w) * dx, -2 * t3 + 3 * t2, (t3 - t2) * dx
-
-
-@numba.njit(cache=True, inline="always")
 def _tl_1(delta, asym, n, beta, rho):
     """:func:`_tseng_lytton_step` of one value: (delta, updated, N total)."""
     pos = asym > 0
@@ -1123,10 +1118,10 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
         for b in range(n_b):
             load = p[b, loc]
             ip0, ip1, wp = _bracket_1(log_loads, np.log(max(load, 1e-300)))
-            hp0, hp1, hp2, hp3 = _hermite_1(wp, log_loads[ip1] - log_loads[ip0])
+            hp0, hp1, hp2, hp3 = _hermite_1(wp, log_loads, ip0, ip1)
             scale = load / load0 if load < load0 else 1.0
             ie0, ie1, we = _bracket_1(log_factors, np.log(factor[b, loc]))
-            he0, he1, he2, he3 = _hermite_1(we, log_factors[ie1] - log_factors[ie0])
+            he0, he1, he2, he3 = _hermite_1(we, log_factors, ie0, ie1)
             for q in range(n_need):
                 j = needed[q]
                 for d in range(n_dep):
