@@ -307,6 +307,8 @@ class Compiled:
 
     mass: np.ndarray
     n_multi: int
+    n_multi_force: int
+    n_single_force: int
     pt_idx: np.ndarray
     pt_coef: np.ndarray
     sp_up: np.ndarray
@@ -583,12 +585,16 @@ class MultibodySystem:
         dm_up = np.array([pid(e.upper) for e in self.dampers], dtype=np.int64)
         dm_lo = np.array([pid(e.lower) for e in self.dampers], dtype=np.int64)
         ty_pt = np.array([pid(t.point) for t in self.tyres], dtype=np.int64)
+        n_force = len(pts)  # points of force elements; those after are sensors' only
         sens_pt = np.array([pid(s.point) for s in self.sensors], dtype=np.int64)
         # points of bodies with pitch or roll first, then points of bounce-only bodies (whose
-        # displacement is their body's bounce: the kernel copies it instead of a dot product)
+        # displacement is their body's bounce: the kernel copies it instead of a dot product);
+        # in each, the points of force elements first (the right-hand side needs no others)
         dofs = {b.name: len(b.dofs) for b in self.bodies}
-        order = sorted(range(len(pts)), key=lambda i: dofs[pts[i].body] == 1)
+        order = sorted(range(len(pts)), key=lambda i: (dofs[pts[i].body] == 1, i >= n_force))
         n_multi = sum(dofs[p.body] > 1 for p in pts)
+        n_multi_force = sum(dofs[pts[i].body] > 1 for i in range(n_force))
+        n_single_force = n_force - n_multi_force
         newpos = np.empty(len(pts), dtype=np.int64)
         newpos[order] = np.arange(len(pts))
         pts = [pts[i] for i in order]
@@ -653,7 +659,8 @@ class MultibodySystem:
         st = self.statics(gravity)
         ld_idx = np.array([self._index[f"{ld.body}.{ld.dof}"] for ld in self.loads], dtype=np.int64)
         return Compiled(
-            mass=mass, n_multi=int(n_multi), pt_idx=pt_idx, pt_coef=pt_coef,
+            mass=mass, n_multi=int(n_multi), n_multi_force=int(n_multi_force),
+            n_single_force=int(n_single_force), pt_idx=pt_idx, pt_coef=pt_coef,
             sp_up=sp_up, sp_lo=sp_lo,
             sp_k=np.array([self.springs[e].k for e in rest], dtype=float),
             sp_c=np.array([self.springs[e].c for e in rest], dtype=float),
@@ -694,7 +701,7 @@ def _road_at(tracks, tr_x0, tr_inv_dx, tr_last, tr, x):
 
 
 @numba.njit(cache=True)
-def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo,
+def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt_idx, pt_coef, sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo,
               dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
@@ -833,12 +840,12 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                     # same state as stage 0: only damper forces differ; add the change
                     for d in range(nd):
                         if cb[1, d] != cb[0, d]:
-                            a_ = dm_up[d]
-                            b_ = dm_lo[d]
-                            df = (cb[1, d] - cb[0, d]) * (pv[a_] - pv[b_])
+                            ia = dm_up[d]
+                            ib = dm_lo[d]
+                            df = (cb[1, d] - cb[0, d]) * (pv[ia] - pv[ib])
                             for k in range(3):
-                                gf[pt_idx[a_, k]] -= pt_coef[a_, k] * df
-                                gf[pt_idx[b_, k]] += pt_coef[b_, k] * df
+                                gf[pt_idx[ia, k]] -= pt_coef[ia, k] * df
+                                gf[pt_idx[ib, k]] += pt_coef[ib, k] * df
                     for j in range(n):
                         kv[1, j] = gf[j] * inv_mass[j]
                     for a_ in range(nc):
@@ -853,46 +860,46 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                         kv[1, j] = kv[0, j]
             else:
                 # --- right-hand side: accelerations of all coordinates into kv[stage] ---
-                for p in range(n_multi):
+                for p in range(n_multi_force):
                     sz = 0.0
                     sv = 0.0
                     for k in range(3):
-                        j = pt_idx[p, k]
-                        sz += pt_coef[p, k] * qb[src, j]
-                        sv += pt_coef[p, k] * vb[src, j]
+                        jj = pt_idx[p, k]
+                        sz += pt_coef[p, k] * qb[src, jj]
+                        sv += pt_coef[p, k] * vb[src, jj]
                     pz[p] = sz
                     pv[p] = sv
                     fp[p] = 0.0
-                for p in range(n_multi, npt):
-                    j = pt_idx[p, 0]
-                    pz[p] = qb[src, j]
-                    pv[p] = vb[src, j]
+                for p in range(n_multi, n_multi + n_single_force):
+                    jj = pt_idx[p, 0]
+                    pz[p] = qb[src, jj]
+                    pv[p] = vb[src, jj]
                     fp[p] = 0.0
                 for e in range(sp_up.shape[0]):
-                    a_ = sp_up[e]
-                    b_ = sp_lo[e]
-                    f = sp_k[e] * (pz[a_] - pz[b_]) + sp_c[e] * (pv[a_] - pv[b_])
-                    fp[a_] -= f
-                    fp[b_] += f
+                    ia = sp_up[e]
+                    ib = sp_lo[e]
+                    f = sp_k[e] * (pz[ia] - pz[ib]) + sp_c[e] * (pv[ia] - pv[ib])
+                    fp[ia] -= f
+                    fp[ib] += f
                 for e in range(nd):
-                    a_ = dm_up[e]
-                    b_ = dm_lo[e]
-                    f = dm_k[e] * (pz[a_] - pz[b_]) + (cb[1, e] + dm_c0[e]) * (pv[a_] - pv[b_])
-                    fp[a_] -= f
-                    fp[b_] += f
+                    ia = dm_up[e]
+                    ib = dm_lo[e]
+                    f = dm_k[e] * (pz[ia] - pz[ib]) + (cb[1, e] + dm_c0[e]) * (pv[ia] - pv[ib])
+                    fp[ia] -= f
+                    fp[ib] += f
                 for t in range(nt):
-                    p = ty_pt[t]
-                    ft = ty_k[t] * (rb[rrow, t] - pz[p])
+                    ip = ty_pt[t]
+                    ft = ty_k[t] * (rb[rrow, t] - pz[ip])
                     if ft < -ty_w[t]:
                         ft = -ty_w[t]
-                    fp[p] += ft
+                    fp[ip] += ft
                 for j in range(n):
                     gf[j] = 0.0
-                for p in range(n_multi):
+                for p in range(n_multi_force):
                     f = fp[p]
                     for k in range(3):
                         gf[pt_idx[p, k]] += pt_coef[p, k] * f
-                for p in range(n_multi, npt):
+                for p in range(n_multi, n_multi + n_single_force):
                     gf[pt_idx[p, 0]] += fp[p]
                 for j in range(nld):
                     gf[ld_idx[j]] += ld_gain[j] * sg
@@ -1000,10 +1007,10 @@ def integrate(codes, reads_acc, mass, n_multi, pt_idx, pt_coef, sp_up, sp_lo, sp
                                     seg_max[t, k_] = ft
                 if store:
                     for s_ in range(nsens):
-                        p = sens_pt[s_]
+                        ip = sens_pt[s_]
                         a2 = 0.0
                         for k in range(3):
-                            a2 += pt_coef[p, k] * kv[1, pt_idx[p, k]]
+                            a2 += pt_coef[ip, k] * kv[1, pt_idx[ip, k]]
                         srec[o, s_] = a2
                 if store and full:
                     for j in range(n):
@@ -1079,6 +1086,15 @@ METHODS = ("rk4", "rk2")
 explicit midpoint rule (2)."""
 
 
+def _unsigned(a) -> np.ndarray:
+    """An index array as uint64 (numba skips the negative-index wraparound for unsigned
+    indices: about a fifth of the kernel's time with signed ones, issue 15)."""
+    a = np.asarray(a)
+    if a.size and a.min() < 0:
+        raise ValueError("index arrays of the compiled system must be non-negative")
+    return np.ascontiguousarray(a, dtype=np.uint64)
+
+
 def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt: float,
         hold: int, tau: float, u: float, gain, every: int = 1,
         baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0, *, series: bool = True,
@@ -1129,12 +1145,13 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     sums = {k: np.zeros((nt, n_cells)) for k in ("cell_d", "cell_f", "cell_s")}
     sums.update({k: np.zeros((nt, len(seg))) for k in ("seg_d", "seg_f2")})
     sums["seg_max"] = np.full((nt, len(seg)), -np.inf)
+    ix = _unsigned  # index arrays as unsigned: no negative-index wraparound in the kernel
     drift, drift_v = integrate(
-        codes, reads_acc, cp.mass, cp.n_multi, cp.pt_idx, cp.pt_coef, cp.sp_up, cp.sp_lo, cp.sp_k, cp.sp_c,
-        cp.dm_up, cp.dm_lo, cp.dm_k, cp.dm_c0, cp.dm_cp, cp.dm_cmin, cp.dm_cmax, cp.dm_b1,
-        cp.dm_b2, cp.ty_pt, cp.ty_k, cp.ty_w, cp.ty_track, cp.ty_off, cp.g_ptr, cp.g_idx,
-        cp.g_coef, cp.coupled, cp.p_c, cp.r_c, cp.l_c, cp.s_inv, cp.ld_idx, cp.ld_gain,
-        cp.sens_pt, np.ascontiguousarray(tracks, dtype=float), np.asarray(tr_x0, dtype=float),
+        codes, reads_acc, cp.mass, cp.n_multi, cp.n_multi_force, cp.n_single_force, ix(cp.pt_idx), cp.pt_coef, ix(cp.sp_up),
+        ix(cp.sp_lo), cp.sp_k, cp.sp_c, ix(cp.dm_up), ix(cp.dm_lo), cp.dm_k, cp.dm_c0, cp.dm_cp,
+        cp.dm_cmin, cp.dm_cmax, cp.dm_b1, cp.dm_b2, ix(cp.ty_pt), cp.ty_k, cp.ty_w,
+        ix(cp.ty_track), cp.ty_off, cp.g_ptr, ix(cp.g_idx), cp.g_coef, ix(cp.coupled), cp.p_c,
+        cp.r_c, cp.l_c, cp.s_inv, ix(cp.ld_idx), cp.ld_gain, ix(cp.sens_pt), np.ascontiguousarray(tracks, dtype=float), np.asarray(tr_x0, dtype=float),
         np.asarray(tr_dx, dtype=float), np.asarray(tr_n, dtype=np.int64),
         np.ascontiguousarray(chainage, dtype=float), np.ascontiguousarray(signal, dtype=float),
         float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
