@@ -112,10 +112,12 @@ def main(argv=None):
               f"{args.seconds / el:5.0f} x real time, result {_result_bytes(r) / 1e6:7.1f} MB")
     print(f"  ({args.seconds:g} s at 1 kHz; the route's cells: {grid.n_cells} x 12 wheels)")
     # a trip with stops, as a route's: the route's settings with and without the hold at rest
-    stops = stop_and_go(args.seconds, dt)
+    # at least two stop-to-stop cycles, so that the trip stands at its stops whatever --seconds
+    trip_s = max(args.seconds, 2.0 * stop_cycle_s())
+    stops = stop_and_go(trip_s, dt)
     left_s, right_s = road.two_tracks(float(stops.chainage[-1]) + 60.0, 0.05, "B", seed=2)
     standing = float(np.mean(stops.speed == 0.0))
-    print(f"a trip with stops ({args.seconds:g} s: 700 m between stops, 50 km/h, 1.0 / 1.2 m/s^2, "
+    print(f"a trip with stops ({trip_s:.0f} s: 700 m between stops, 50 km/h, 1.0 / 1.2 m/s^2, "
           f"{STOP_DWELL_S:g} s dwell; standing {100 * standing:.0f} % of the time), RK2, in-loop "
           "sums, floor only:")
     grid_s = train.LoadGrid(float(stops.chainage[-1]) + 35.0, 0.5, ((0.0, 700.0),))
@@ -129,8 +131,8 @@ def main(argv=None):
                                load_grid=grid_s, series=False, integrator="rk2",
                                hold_at_rest=hold)
                 el[hold] = min(el[hold], time.perf_counter() - t0)
-        print(f"  {s:20s} integrated throughout {args.seconds / el[False]:5.0f} x real time, "
-              f"held at rest (route) {args.seconds / el[True]:5.0f} x ({el[False] / el[True]:.2f} x)")
+        print(f"  {s:20s} integrated throughout {trip_s / el[False]:5.0f} x real time, "
+              f"held at rest (route) {trip_s / el[True]:5.0f} x ({el[False] / el[True]:.2f} x)")
     # accuracy of the route's integrator against RK4 on this case, per strategy
     print("RK2 against RK4 (max over wheels / floor points of the relative rms difference):")
     for s in control.STRATEGIES:
@@ -148,6 +150,13 @@ def main(argv=None):
 
 STOP_DWELL_S = 20.0
 """Dwell at each stop of :func:`stop_and_go` [s]."""
+
+
+def stop_cycle_s(spacing_m: float = 700.0, v_max: float = 50 / 3.6, accel: float = 1.0,
+                 decel: float = 1.2) -> float:
+    """Duration of one stop-to-stop cycle of :func:`stop_and_go`, dwell included [s]."""
+    t_acc, t_dec = v_max / accel, v_max / decel
+    return t_acc + t_dec + (spacing_m - 0.5 * v_max * (t_acc + t_dec)) / v_max + STOP_DWELL_S
 
 
 def stop_and_go(seconds: float, dt: float, spacing_m: float = 700.0, v_max: float = 50 / 3.6,
