@@ -25,6 +25,7 @@ fs = 1 kHz (Wk, Wd, Wb alike) and falls as 1/fs^2 (0.84 % at 2 kHz, 0.21 % at 4 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -322,6 +323,20 @@ def iir_gain_error(
     return float(np.max(np.abs(np.abs(hd) - g) / g))
 
 
+@functools.lru_cache(maxsize=4)
+def _dft_weighting(n: int, fs_hz: float, weighting: WeightingParameters) -> np.ndarray:
+    """W(j 2 pi f) on the rfft bins of ``n`` samples at ``fs_hz`` (read-only), with the
+    Nyquist bin of an even ``n`` kept real, as a real signal's must stay. The last few are
+    kept: a vehicle run's comfort rows weight each floor point's record (same n and fs) with
+    the same two or three weightings, and evaluating a response costs about a third of an FFT
+    of the record."""
+    h = weighting_response(np.fft.rfftfreq(n, d=1.0 / fs_hz), weighting)
+    if n % 2 == 0:
+        h[-1] = h[-1].real
+    h.setflags(write=False)
+    return h
+
+
 def _iir_sos(weighting: str | WeightingParameters, fs_hz: float) -> np.ndarray:
     b, a = weighting_analog_ba(weighting)
     z, p, k = _sps.tf2zpk(b, a)
@@ -366,11 +381,8 @@ def weighted_signal(
     if method == "fft":
         n = x.shape[-1]
         spectrum = np.fft.rfft(x, axis=-1)
-        h = weighting_response(np.fft.rfftfreq(n, d=1.0 / fs_hz), weighting)
-        if n % 2 == 0:
-            # The Nyquist bin of a real signal must stay real: keep only the real part of H.
-            h[-1] = h[-1].real
-        return np.fft.irfft(spectrum * h, n=n, axis=-1)
+        return np.fft.irfft(spectrum * _dft_weighting(n, fs_hz, _weighting(weighting)), n=n,
+                            axis=-1)
     if method == "iir":
         return _sps.sosfilt(_iir_sos(weighting, fs_hz), x, axis=-1)
     raise ValueError(f"method must be one of ['fft', 'iir'], got {method!r}")

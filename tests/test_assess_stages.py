@@ -156,6 +156,30 @@ def test_route_road_is_fixed_by_seed_and_follows_segment_classes():
     assert rms(by_id["S03"]) > rms(by_id["S01"]) > rms(by_id["S04"])
 
 
+def test_route_road_is_kept_per_process_read_only_and_equal_to_a_fresh_synthesis():
+    """Every vehicle run of a route rolls one road: the generated pair is synthesised once
+    per process; its arrays are read-only so that no run can change another's road, and they
+    equal a fresh synthesis; another track width or class layout is another road."""
+    import dataclasses
+
+    cfg = load_route(DEMO)
+    left, right = assess.route_road(cfg)
+    again, _ = assess.route_road(cfg)
+    assert again is left
+    with pytest.raises(ValueError, match="read-only"):
+        left.elevation[0] = 1.0
+    classes = tuple((s.chainage_start_m, s.chainage_end_m, s.road_class) for s in cfg.segments)
+    fresh_l, fresh_r = assess._generated_road.__wrapped__(cfg.road.seed, cfg.road.dx_m,
+                                                          cfg.length_m, 2.65, classes)
+    np.testing.assert_array_equal(fresh_l.elevation, left.elevation)
+    np.testing.assert_array_equal(fresh_r.elevation, right.elevation)
+    wide, _ = assess.route_road(cfg, track_m=2.9)
+    assert wide is not left
+    smooth = dataclasses.replace(cfg, segments=tuple(dataclasses.replace(s, road_class="A")
+                                                     for s in cfg.segments))
+    assert not np.array_equal(assess.route_road(smooth)[0].elevation, left.elevation)
+
+
 def test_simulate_all_bundled_gives_the_per_trip_order():
     """One traffic call per pattern and one vehicle call per (day type, strategy) over its
     trips (the flow's task size) return the trajectories and cases in the same order as one

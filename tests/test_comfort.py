@@ -97,6 +97,24 @@ def test_weighted_signal_keeps_shape_along_last_axis():
     np.testing.assert_allclose(y[1], weighted_signal(x[1], 256.0, "Wk"))
 
 
+@pytest.mark.parametrize("n", [2048, 2047])
+@pytest.mark.parametrize("w", ["Wk", "Wd", "Wb"])
+def test_weighted_signal_equals_the_dft_times_the_response_on_every_call(n, w):
+    """The kept per-record response (comfort._dft_weighting) is the analogue response on the
+    rfft bins, Nyquist bin real for even n; a second call with the same record length reuses
+    it and gives the same signal (nothing mutates it)."""
+    rng = np.random.default_rng(n)
+    x = rng.standard_normal(n)
+    h = comfort.weighting_response(np.fft.rfftfreq(n, d=1.0 / 200.0), w)
+    if n % 2 == 0:
+        h[-1] = h[-1].real
+    expected = np.fft.irfft(np.fft.rfft(x) * h, n=n)
+    first = weighted_signal(x, 200.0, w)
+    np.testing.assert_allclose(first, expected, rtol=0, atol=1e-15 * np.abs(expected).max())
+    np.testing.assert_array_equal(weighted_signal(x, 200.0, w), first)
+    assert not comfort._dft_weighting(n, 200.0, comfort.WEIGHTINGS[w]).flags.writeable
+
+
 # --- bands and the band method (eq 3) -------------------------------------------------------------
 
 
