@@ -606,7 +606,9 @@ def vdv(a_w_t: np.ndarray, fs_hz: float) -> float | np.ndarray:
     """
     x = _signal("a_w_t", a_w_t, min_samples=1)
     fs_hz = _positive_scalar("fs_hz", fs_hz)
-    out = (np.sum(x**4, axis=-1) / fs_hz) ** 0.25
+    # (x^2)^2, not x**4: numpy raises to the 4th with pow() per element, about 6 x slower
+    # over a route's records (same value to round-off)
+    out = (np.sum(np.square(np.square(x)), axis=-1) / fs_hz) ** 0.25
     return float(out) if out.ndim == 0 else out
 
 
