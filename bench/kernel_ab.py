@@ -31,10 +31,7 @@ import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# run as a script, this file's folder comes first on sys.path and bench/pipeline.py would
-# shadow the ``pipeline`` package; the checkout's models/ is what the parent reads
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != os.path.join(ROOT, "bench")]
-sys.path.insert(0, ROOT)
+sys.path.insert(0, ROOT)  # the parent reads this checkout's strategy names
 
 from models import control  # noqa: E402
 

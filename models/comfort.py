@@ -377,12 +377,11 @@ def weighted_signal(
     """
     x = _signal("signal", signal)
     fs_hz = _positive_scalar("fs_hz", fs_hz)
-    _weighting(weighting)
+    params = _weighting(weighting)
     if method == "fft":
         n = x.shape[-1]
         spectrum = np.fft.rfft(x, axis=-1)
-        return np.fft.irfft(spectrum * _dft_weighting(n, fs_hz, _weighting(weighting)), n=n,
-                            axis=-1)
+        return np.fft.irfft(spectrum * _dft_weighting(n, fs_hz, params), n=n, axis=-1)
     if method == "iir":
         return _sps.sosfilt(_iir_sos(weighting, fs_hz), x, axis=-1)
     raise ValueError(f"method must be one of ['fft', 'iir'], got {method!r}")

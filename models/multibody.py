@@ -701,8 +701,8 @@ def _road_at(tracks, tr_x0, tr_inv_dx, tr_last, tr, x):
 
 
 @numba.njit(cache=True)
-def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt_idx, pt_coef, sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo,
-              dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
+def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt_idx, pt_coef,
+              sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo, dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
@@ -1145,13 +1145,14 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     sums = {k: np.zeros((nt, n_cells)) for k in ("cell_d", "cell_f", "cell_s")}
     sums.update({k: np.zeros((nt, len(seg))) for k in ("seg_d", "seg_f2")})
     sums["seg_max"] = np.full((nt, len(seg)), -np.inf)
-    ix = _unsigned  # index arrays as unsigned: no negative-index wraparound in the kernel
+    ix = _unsigned  # the index arrays: no negative-index wraparound in the kernel
     drift, drift_v = integrate(
-        codes, reads_acc, cp.mass, cp.n_multi, cp.n_multi_force, cp.n_single_force, ix(cp.pt_idx), cp.pt_coef, ix(cp.sp_up),
-        ix(cp.sp_lo), cp.sp_k, cp.sp_c, ix(cp.dm_up), ix(cp.dm_lo), cp.dm_k, cp.dm_c0, cp.dm_cp,
-        cp.dm_cmin, cp.dm_cmax, cp.dm_b1, cp.dm_b2, ix(cp.ty_pt), cp.ty_k, cp.ty_w,
-        ix(cp.ty_track), cp.ty_off, cp.g_ptr, ix(cp.g_idx), cp.g_coef, ix(cp.coupled), cp.p_c,
-        cp.r_c, cp.l_c, cp.s_inv, ix(cp.ld_idx), cp.ld_gain, ix(cp.sens_pt), np.ascontiguousarray(tracks, dtype=float), np.asarray(tr_x0, dtype=float),
+        codes, reads_acc, cp.mass, cp.n_multi, cp.n_multi_force, cp.n_single_force,
+        ix(cp.pt_idx), cp.pt_coef, ix(cp.sp_up), ix(cp.sp_lo), cp.sp_k, cp.sp_c, ix(cp.dm_up),
+        ix(cp.dm_lo), cp.dm_k, cp.dm_c0, cp.dm_cp, cp.dm_cmin, cp.dm_cmax, cp.dm_b1, cp.dm_b2,
+        ix(cp.ty_pt), cp.ty_k, cp.ty_w, ix(cp.ty_track), cp.ty_off, cp.g_ptr, ix(cp.g_idx),
+        cp.g_coef, ix(cp.coupled), cp.p_c, cp.r_c, cp.l_c, cp.s_inv, ix(cp.ld_idx), cp.ld_gain,
+        ix(cp.sens_pt), np.ascontiguousarray(tracks, dtype=float), np.asarray(tr_x0, dtype=float),
         np.asarray(tr_dx, dtype=float), np.asarray(tr_n, dtype=np.int64),
         np.ascontiguousarray(chainage, dtype=float), np.ascontiguousarray(signal, dtype=float),
         float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),

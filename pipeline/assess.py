@@ -30,7 +30,6 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -73,26 +72,23 @@ def route_road(cfg: RouteConfig, track_m: float = 2.65):
     road = cfg.road
     if road.profile_csv is not None:
         return read_profile_csv(road.profile_csv)
-    classes = tuple((s.chainage_start_m, s.chainage_end_m, s.road_class) for s in cfg.segments)
-    return _generated_road(road.seed, road.dx_m, cfg.length_m, float(track_m), classes)
+    return _generated_road(road, cfg.length_m, float(track_m), tuple(cfg.segments))
 
 
 @functools.lru_cache(maxsize=2)
-def _generated_road(seed: int, dx_m: float, length_m: float, track_m: float,
-                    classes: tuple[tuple[float, float, str], ...]):
+def _generated_road(road, length_m: float, track_m: float, segments: tuple[Segment, ...]):
     """:func:`route_road`'s generated profiles, kept per process: every vehicle run of a
     route rolls the same road, and synthesising an 18 km pair costs about 0.15 s (a run's 4 %).
     The arrays are read-only (shared by the runs)."""
     length = length_m + ROAD_LEAD_M + ROAD_TAIL_M
-    left, right = road_model.two_tracks(length, dx_m, "A", seed=seed, track_m=track_m, gd0=1.0)
+    left, right = road_model.two_tracks(length, road.dx_m, "A", seed=road.seed, track_m=track_m,
+                                        gd0=1.0)
     x = left.chainage - ROAD_LEAD_M
-    segments = [SimpleNamespace(chainage_start_m=a, chainage_end_m=b, road_class=c)
-                for a, b, c in classes]
     scale = roughness_scale(x, segments)
     mk = road_model.RoadProfile
-    out = (mk(chainage=x, elevation=left.elevation * scale, road_class=None, seed=seed,
+    out = (mk(chainage=x, elevation=left.elevation * scale, road_class=None, seed=road.seed,
               n_min=left.n_min, n_max=left.n_max),
-           mk(chainage=x, elevation=right.elevation * scale, road_class=None, seed=seed,
+           mk(chainage=x, elevation=right.elevation * scale, road_class=None, seed=road.seed,
               n_min=left.n_min, n_max=left.n_max))
     for prof in out:
         prof.chainage.setflags(write=False)

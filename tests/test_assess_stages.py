@@ -168,9 +168,8 @@ def test_route_road_is_kept_per_process_read_only_and_equal_to_a_fresh_synthesis
     assert again is left
     with pytest.raises(ValueError, match="read-only"):
         left.elevation[0] = 1.0
-    classes = tuple((s.chainage_start_m, s.chainage_end_m, s.road_class) for s in cfg.segments)
-    fresh_l, fresh_r = assess._generated_road.__wrapped__(cfg.road.seed, cfg.road.dx_m,
-                                                          cfg.length_m, 2.65, classes)
+    fresh_l, fresh_r = assess._generated_road.__wrapped__(cfg.road, cfg.length_m, 2.65,
+                                                          tuple(cfg.segments))
     np.testing.assert_array_equal(fresh_l.elevation, left.elevation)
     np.testing.assert_array_equal(fresh_r.elevation, right.elevation)
     wide, _ = assess.route_road(cfg, track_m=2.9)
