@@ -16,8 +16,8 @@ no result object), in the route's configuration: in-loop sums over 0.5 m cells a
 segments, the floor accelerations kept every 5th step, no other series. Cases:
 :data:`CASES`; 60 km/h on class B, 1 kHz, one core.
 
-Two copies of the *same* code differ by up to about 5 % here (process placement); read a
-ratio inside 0.95-1.05 as no change.
+Two copies of the *same* code gave ratios of 0.89-1.04 here (process placement, and the
+machine's phases within a run); read a ratio inside 0.9-1.1 as no change.
 """
 
 from __future__ import annotations
