@@ -240,3 +240,40 @@ def test_wander_lowers_and_spreads_the_peak():
     d = d[(d.distress == "total_rut") & (d.horizon_years == 10)].set_index("wander_sd_m")
     assert d.loc[0.25, "delta_p_max_mm"] < d.loc[0.0, "delta_p_max_mm"]
     assert d.loc[0.25, "value"] < d.loc[0.0, "value"]
+
+
+def test_hotspots_are_one_row_per_location_path_horizon_and_model_and_agree_with_damage():
+    # two location models, a peak: the hot-spot columns (built as column chunks, not row
+    # dicts) hold every location once, in the dataset's dtypes, and their worst location per
+    # segment and horizon is the damage row's delta_p_max_mm at its hotspot chainage
+    models = ("mepdg", "paper-layered")
+    out = damage.route_damage(_real_plan(40, models=models), [_uniform_case(40, 62e3, peak_at=23)])
+    hs, d = out["hotspots"], out["damage"]
+    assert len(hs) == 40 * 2 * 2 * len(models)
+    assert not hs.duplicated(["damage_model", "horizon_years", "wheel_path", "chainage_m"]).any()
+    assert {c: hs[c].dtype for c in damage.HOTSPOT_DTYPES} == {
+        c: np.dtype(t) for c, t in damage.HOTSPOT_DTYPES.items()}
+    assert set(hs["chainage_m"]) == {float(i) for i in range(40)}
+    for (model, y), g in hs.groupby(["damage_model", "horizon_years"]):
+        row = d[(d.damage_model == model) & (d.horizon_years == y)
+                & (d.distress == g["distress"].iloc[0])].iloc[0]
+        worst = g.loc[g["value"].idxmax()]
+        assert worst["value"] == pytest.approx(row["delta_p_max_mm"], rel=1e-12)
+        assert worst["chainage_m"] == row["hotspot_chainage_m"] == 23.0
+        assert set(g["unit"]) == {row["unit"]} and g["valid"].all() == row["valid"]
+
+
+def test_column_chunks_repeat_scalars_and_refuse_missing_or_misshapen_columns():
+    ch = damage.ColumnChunks({"s": object, "x": np.float64, "k": np.int32})
+    ch.add(3, s="a", x=np.arange(3.0), k=7)
+    ch.add(2, s="b", x=[5.0, 6.0], k=np.array([1, 2]))
+    cols = ch.columns()
+    assert list(cols["s"]) == ["a", "a", "a", "b", "b"] and cols["k"].dtype == np.int32
+    assert list(cols["x"]) == [0.0, 1.0, 2.0, 5.0, 6.0] and list(cols["k"]) == [7, 7, 7, 1, 2]
+    with pytest.raises(ValueError, match="differ"):
+        ch.add(1, s="c", x=1.0)
+    with pytest.raises(ValueError, match=r"column 'x' has shape \(2,\), expected \(3,\)"):
+        ch.add(3, s="c", x=[1.0, 2.0], k=0)
+    empty = damage.column_frame([], {"s": object, "x": np.float64})
+    assert list(empty.columns) == ["s", "x"] and len(empty) == 0
+    assert {len(v) for v in ch.columns().values()} == {5}  # a refused add adds nothing
