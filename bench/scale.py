@@ -14,7 +14,9 @@ over a process pool of N workers (numba kernels warmed in each worker first, not
 Peak memory is that of all processes together: the main process and every descendant (pool
 workers and the SUMO processes they start), sampled every 0.2 s with psutil; the sum of their
 RSS (shared pages counted in each process: an upper bound) and the sum of their PSS
-(shared pages split, the closer figure), each the peak over the case.
+(shared pages split, the closer figure), each the peak over the case; the peak PSS is also
+printed (and kept in ``results.json``, ``stage_memory_b``) per stage, with the main process's
+own share, to show which stage sets the peak and which process holds it.
 
 The layered-response cache of the damage stage (``$TRACKWEAR_CACHE``) is a fresh empty folder
 per case unless ``--warm-responses``: a cold first run, the worst case.
@@ -82,6 +84,10 @@ class MemorySampler:
         self.peak_rss = 0
         self.peak_pss = 0
         self.samples = 0
+        self.stage = ""
+        """The stage being run (set by the caller): peaks are also kept per stage."""
+        self.by_stage: dict[str, dict[str, int]] = {}
+        """stage -> peak summed ``rss``, ``pss`` and the main process's own ``main_pss``."""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         try:
@@ -135,13 +141,19 @@ class MemorySampler:
         return rss, pss
 
     def sample(self) -> None:
-        rss = pss = 0
+        rss = pss = main = 0
+        me = os.getpid()
         for pid in self._pids():
             r, p = self._rss_pss(pid)
             rss += r
             pss += p
+            main = p if pid == me else main
         self.peak_rss = max(self.peak_rss, rss)
         self.peak_pss = max(self.peak_pss, pss)
+        if self.stage:
+            st = self.by_stage.setdefault(self.stage, {"rss": 0, "pss": 0, "main_pss": 0})
+            st["rss"], st["pss"] = max(st["rss"], rss), max(st["pss"], pss)
+            st["main_pss"] = max(st["main_pss"], main)
         self.samples += 1
 
     def _loop(self) -> None:
@@ -211,12 +223,14 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
         with MemorySampler() as mem:
             t_all = time.perf_counter()
             t0 = time.perf_counter()
+            mem.stage = "plan"
             plan = assess.prepare(route, strategies, None, seeds)
             stages["plan"] = time.perf_counter() - t0
             progress(f"    plan {stages['plan']:.1f} s: {len(plan.patterns)} patterns, "
                      f"{len(plan.traffic_jobs)} SUMO trips, "
                      f"{len(plan.traffic_jobs) * len(plan.strategies)} vehicle runs")
             t = time.perf_counter()
+            mem.stage = "traffic"
             got = list(pool.map(functools.partial(_timed_traffic, plan.config.sumo),
                                 plan.traffic_jobs))
             trajs = [tr for _, tr in got]
@@ -226,16 +240,19 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             progress(f"    traffic {stages['traffic']:.1f} s (per trip: "
                      + ", ".join(f"{v:g} veh/h {s:.0f} s" for v, s in traffic_jobs) + ")")
             t = time.perf_counter()
+            mem.stage = "vehicle"
             cases_in = [(j["pattern"], s, j["trip"], tr)
                         for j, tr in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
             got = list(pool.map(functools.partial(_timed_vehicle, plan.config),
                                 *zip(*cases_in)))
             cases = [c for _, c in got]
             vehicle_jobs = [s for s, _ in got]
+            del got  # the cases alone hold the runs (freed after assembling)
             stages["vehicle"] = time.perf_counter() - t
             progress(f"    vehicle {stages['vehicle']:.1f} s (per run "
                      f"{sum(vehicle_jobs) / len(vehicle_jobs):.1f} s)")
             t = time.perf_counter()
+            mem.stage = "damage"
 
             def submit(kind, plan_, strategy, cs):
                 fut = pool.submit(_timed_damage, kind, plan_, strategy, cs)
@@ -255,14 +272,23 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             progress(f"    damage {stages['damage']:.1f} s (parts: "
                      + ", ".join(f"{k} {n} runs {s:.0f} s" for k, n, s in damage_jobs) + ")")
             t = time.perf_counter()
+            mem.stage = "assemble"
             frames = assess.finish(plan, trajs, cases, dmg)
             stages["assemble"] = time.perf_counter() - t
+            # as the flow does: the stage results are in the frames now
+            sample = cases[:: max(1, len(cases) // 4)][:4]
+            case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL))
+                         for c in sample) / len(sample)
+            del cases, dmg, sample
             with tempfile.TemporaryDirectory(prefix="trackwear-scale-out-") as out:
                 t = time.perf_counter()
+                mem.stage = "write"
                 now = dt.datetime.now(dt.UTC)
                 assess.write_outputs(out, plan, frames, "bench", now, now)
+                del frames  # as the flow does: the report reads the Parquet
                 stages["write"] = time.perf_counter() - t
                 t = time.perf_counter()
+                mem.stage = "report"
                 from reports.route_report import build_report
 
                 try:
@@ -275,14 +301,13 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             progress(f"    assemble {stages['assemble']:.1f} s, write {stages['write']:.1f} s, "
                      f"report {stages['report']:.1f} s")
     traj_s = [float(tr["time_s"].iloc[-1]) for tr in trajs]
-    sample = cases[:: max(1, len(cases) // 4)][:4]
-    case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL)) for c in sample) / len(sample)
     return dict(stages=stages, wall_s=wall, patterns=len(plan.patterns),
                 trips=len(plan.traffic_jobs), runs=len(cases_in),
                 strategies=len(plan.strategies), seeds=seeds,
                 route_length_m=float(plan.config.length_m),
                 trip_s_mean=sum(traj_s) / len(traj_s), peak_rss_b=mem.peak_rss,
                 peak_pss_b=mem.peak_pss, memory_samples=mem.samples,
+                stage_memory_b=mem.by_stage,
                 traffic_jobs=traffic_jobs, vehicle_jobs=vehicle_jobs, damage_jobs=damage_jobs,
                 case_b=case_b, report_error=report_error)
 
@@ -505,6 +530,9 @@ def main(argv=None) -> int:
                      warm_responses=args.warm_responses)
             print(f"    wall {r['wall_s']:.1f} s, peak RSS {_gb(r['peak_rss_b'])} GB, "
                   f"PSS {_gb(r['peak_pss_b'])} GB", flush=True)
+            print("    peak PSS per stage, all processes (main process): " + ", ".join(
+                f"{k} {_gb(v['pss'])} ({_gb(v['main_pss'])})"
+                for k, v in r["stage_memory_b"].items()) + " GB", flush=True)
             measured.append(r)
             results.append(r)
             (out / "results.json").write_text(json.dumps(

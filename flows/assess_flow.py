@@ -262,8 +262,12 @@ def assess_route(route_dir: str, out_dir: str = "out",
         dmg = assess.damage_all(plan, cases, compute_damage.submit,
                                 lambda futures: [f.result() for f in futures])
         frames = assemble_datasets(plan, trajectories, cases, dmg)
+        # the vehicle runs' path loads (2 MB a run on an 18 km route: about 1 GB for 480 runs)
+        # and the damage parts are in the frames now: free them before writing and reporting
+        del trajectories, cases, dmg
         write_datasets(out_dir, plan, frames, run_id, started)
         _artifacts(plan, frames, run_id)
+        del frames  # the report reads the Parquet it was written to
         if report:
             path = build_report(out_dir, plan.route, run_id)
             logger.info("report: %s", path)

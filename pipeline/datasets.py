@@ -78,10 +78,14 @@ def write_run(out_dir, route: str, run_id: str, frames: Mapping[str, pd.DataFram
     return [partition_dir(out_dir, name, route, run_id) for name in tables]
 
 
-def read(out_dir, name: str, route: str | None = None, run_id: str | None = None) -> pd.DataFrame:
+def read(out_dir, name: str, route: str | None = None, run_id: str | None = None,
+         where=None) -> pd.DataFrame:
     """Read dataset ``name`` (optionally one route and run) into a DataFrame.
 
-    The partition keys come back as string columns ``route`` and ``run_id``.
+    ``where``, a :mod:`pyarrow.dataset` expression (e.g. ``ds.field("horizon_years") == 10``),
+    keeps only the rows it is true for, as they are read: a run's ``hotspots`` on a long route
+    have millions of rows, of which a report needs one model at one horizon. The partition keys
+    come back as string columns ``route`` and ``run_id``.
     """
     root = Path(out_dir) / "datasets" / name
     sch = schemas.schema(name)
@@ -97,4 +101,6 @@ def read(out_dir, name: str, route: str | None = None, run_id: str | None = None
     if run_id is not None:
         f2 = ds.field("run_id") == run_id
         flt = f2 if flt is None else flt & f2
+    if where is not None:
+        flt = where if flt is None else flt & where
     return dataset.to_table(filter=flt).to_pandas()

@@ -489,10 +489,24 @@ def _need(frames: Mapping[str, pd.DataFrame], info: RunInfo) -> None:
                          f"has no rows in datasets: {', '.join(empty)}")
 
 
+def _headline_hotspots(out_dir, info: RunInfo, damage: pd.DataFrame) -> pd.DataFrame:
+    """The run's ``hotspots`` rows of the headline model at its longest horizon, the only ones
+    the report shows, filtered as they are read: on an 18 km route with two location models
+    and three horizons the dataset has 1.7 million rows, of which the report needs a sixth."""
+    import pyarrow.dataset as ds
+
+    model = hl.headline_model(info.parameters, damage)
+    years = damage.loc[damage["damage_model"] == model, "horizon_years"]
+    if years.empty:  # load_headline says what is missing
+        return datasets.read(out_dir, "hotspots", info.route, info.run_id)
+    where = (ds.field("damage_model") == model) & (ds.field("horizon_years") == int(years.max()))
+    return datasets.read(out_dir, "hotspots", info.route, info.run_id, where=where)
+
+
 def load_route_data(out_dir, info: RunInfo) -> RouteData:
     """Read a succeeded run's datasets and compute every table and figure input."""
     frames = {n: datasets.read(out_dir, n, info.route, info.run_id)
-              for n in REQUIRED_DATASETS + OPTIONAL_DATASETS}
+              for n in REQUIRED_DATASETS + OPTIONAL_DATASETS if n != "hotspots"}
     _need(frames, info)
     params = info.parameters
     notes: list[str] = []
@@ -501,6 +515,7 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
                  else "equal weights: the run records no trips per pattern")
 
     dmg_all = _with_models(frames["damage"])
+    frames["hotspots"] = _headline_hotspots(out_dir, info, dmg_all)
     strategies = order_strategies(
         list(params.get("strategies") or []) + list(dmg_all["strategy"].unique()))
     strategies = [s for s in strategies if s in set(dmg_all["strategy"])]

@@ -642,3 +642,24 @@ def test_a_long_routes_parameters_break_across_pages(tmp_path):
     assert max(len(v) for _, v in rows) <= rr.PARAMETER_CELL_CHARS
     # nothing lost: the cells of a name join to its JSON
     assert "".join(v for k, v in rows if k.startswith("note")) == json.dumps("y" * 5000)
+
+
+def test_report_reads_only_the_headline_models_hotspots_at_the_longest_horizon(run):
+    # the report filters the (on long routes, millions of rows) hotspots dataset as it reads
+    # it; what it keeps equals the full read filtered afterwards
+    import pyarrow.dataset as pads
+
+    out = run["out"]
+    info = rd.resolve_run(out, rf.ROUTE)
+    full = datasets.read(out, "hotspots", rf.ROUTE, info.run_id)
+    model = rd.hl.headline_model(info.parameters, datasets.read(out, "damage", rf.ROUTE,
+                                                                  info.run_id))
+    H = max(rf.YEARS)
+    assert set(full["horizon_years"]) != {H} and model in set(full["damage_model"])
+    want = full[(full["damage_model"] == model) & (full["horizon_years"] == H)]
+    got = rd._headline_hotspots(out, info, datasets.read(out, "damage", rf.ROUTE, info.run_id))
+    assert len(got) == len(want) > 0
+    pd.testing.assert_frame_equal(got.reset_index(drop=True), want.reset_index(drop=True))
+    none = datasets.read(out, "hotspots", rf.ROUTE, info.run_id,
+                         where=pads.field("horizon_years") == -1)
+    assert list(none.columns) == list(full.columns) and none.empty
