@@ -248,6 +248,10 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             cases = [c for _, c in got]
             vehicle_jobs = [s for s, _ in got]
             del got  # the cases alone hold the runs (freed after assembling)
+            sample = cases[:: max(1, len(cases) // 4)][:4]
+            case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL))
+                         for c in sample) / len(sample)
+            del sample
             stages["vehicle"] = time.perf_counter() - t
             progress(f"    vehicle {stages['vehicle']:.1f} s (per run "
                      f"{sum(vehicle_jobs) / len(vehicle_jobs):.1f} s)")
@@ -267,7 +271,7 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
                     out.append(part)
                 return out
 
-            dmg = assess.damage_all(plan, cases, submit, gather)
+            dmg = assess.damage_all(plan, cases, submit, gather, release=True)  # as the flow
             stages["damage"] = time.perf_counter() - t
             progress(f"    damage {stages['damage']:.1f} s (parts: "
                      + ", ".join(f"{k} {n} runs {s:.0f} s" for k, n, s in damage_jobs) + ")")
@@ -275,11 +279,7 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             mem.stage = "assemble"
             frames = assess.finish(plan, trajs, cases, dmg)
             stages["assemble"] = time.perf_counter() - t
-            # as the flow does: the stage results are in the frames now
-            sample = cases[:: max(1, len(cases) // 4)][:4]
-            case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL))
-                         for c in sample) / len(sample)
-            del cases, dmg, sample
+            del cases, dmg  # as the flow does: the stage results are in the frames now
             with tempfile.TemporaryDirectory(prefix="trackwear-scale-out-") as out:
                 t = time.perf_counter()
                 mem.stage = "write"

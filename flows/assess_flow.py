@@ -259,11 +259,12 @@ def assess_route(route_dir: str, out_dir: str = "out",
                                                      jobs, tfs),
             gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
+        # release: each run's path loads are freed once no damage part needs them
         dmg = assess.damage_all(plan, cases, compute_damage.submit,
-                                lambda futures: [f.result() for f in futures])
+                                lambda futures: [f.result() for f in futures], release=True)
         frames = assemble_datasets(plan, trajectories, cases, dmg)
-        # the vehicle runs' path loads (2 MB a run on an 18 km route: about 1 GB for 480 runs)
-        # and the damage parts are in the frames now: free them before writing and reporting
+        # the vehicle runs' frames and the damage parts are in the frames now: free them
+        # before writing and reporting
         del trajectories, cases, dmg
         write_datasets(out_dir, plan, frames, run_id, started)
         _artifacts(plan, frames, run_id)

@@ -758,12 +758,15 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
 
 
 def damage_all(plan: Plan, cases: Sequence[dict], call: Callable | None = None,
-               gather: Callable[[list], list] | None = None) -> dict[str, pd.DataFrame]:
+               gather: Callable[[list], list] | None = None, *,
+               release: bool = False) -> dict[str, pd.DataFrame]:
     """The damage stage (:func:`pipeline.damage.route_damage`): ``call(kind, plan, strategy,
-    cases)`` runs or submits :func:`damage_part`, ``gather`` resolves what it returned."""
+    cases)`` runs or submits :func:`damage_part`, ``gather`` resolves what it returned;
+    ``release`` frees each case's path loads once the stage is done with them (the cases then
+    serve :func:`finish` only)."""
     from pipeline import damage
 
-    return damage.route_damage(plan, cases, call, gather)
+    return damage.route_damage(plan, cases, call, gather, release=release)
 
 
 def damage_part(kind: str, plan: Plan, strategy: str, cases: Sequence[dict]) -> dict:
@@ -925,7 +928,7 @@ def assess(route_dir, out_dir, strategies: Sequence[str] = STRATEGIES,
             lambda p, s, k, t: call(run_v, p, s, k, value(t)),
             lambda ts, cs: ([value(t) for t in ts], [value(c) for c in cs]))
         dmg = damage_all(plan, cases, lambda *a: call(damage_part, *a),
-                         lambda xs: [value(x) for x in xs])
+                         lambda xs: [value(x) for x in xs], release=True)
         frames = finish(plan, trajs, cases, dmg)
         write_outputs(out_dir, plan, frames, run_id, started, _dt.datetime.now(_dt.UTC))
         return run_id, plan

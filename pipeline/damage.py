@@ -402,14 +402,16 @@ def wander_strategies(plan, parts: Sequence[dict]) -> list[str]:
                                  max(plan.years))
 
 
-def combine(plan, parts: Sequence[dict], cases: Sequence[dict]) -> dict[str, pd.DataFrame]:
-    """The damage stage's frames from its parts (and the paper model's segment rows)."""
+def combine(plan, parts: Sequence[dict], cases: Sequence[dict],
+            n_axles: int | None = None) -> dict[str, pd.DataFrame]:
+    """The damage stage's frames from its parts (and the paper model's segment rows from the
+    cases' wheel loads; ``n_axles``, the train's axles, defaults to the cases' path loads')."""
     out = {k: [r for p in parts for r in p[k]] for k in PARTS}
     frames = {k: pd.DataFrame(v, columns=list(COLUMNS[k])) if k in COLUMNS else pd.DataFrame(v)
               for k, v in out.items() if k != "hotspots"}
     frames["hotspots"] = column_frame(out["hotspots"], HOTSPOT_DTYPES)
     frames["damage"] = with_reductions(frames["damage"])
-    n_axles = len({_axle(n) for n in cases[0]["path_loads"].wheel_names})
+    n_axles = _n_axles(cases) if n_axles is None else n_axles
     frames["paper"] = (paper_rows(plan, cases, frames["paper_locations"], frames["esal"],
                                   n_axles) if "paper" in plan.config.damage.models
                        else pd.DataFrame(columns=list(DAMAGE_COLUMNS)))
@@ -426,12 +428,18 @@ def part(kind: str, plan, strategy: str, cases: Sequence[dict]) -> dict[str, lis
     raise ValueError(f"kind must be 'guided' or 'wander', got {kind!r}")
 
 
-def route_damage(plan, cases: Sequence[dict], call=None, gather=None) -> dict[str, pd.DataFrame]:
+def route_damage(plan, cases: Sequence[dict], call=None, gather=None, *,
+                 release: bool = False) -> dict[str, pd.DataFrame]:
     """The damage stage's fan-out, written once: :func:`strategy_damage` for every strategy,
     then :func:`wander_damage` for :func:`wander_strategies`, then :func:`combine`.
 
     ``call(kind, plan, strategy, cases)`` runs :func:`part` (or submits it and returns a
     future; default: runs it here); ``gather(list)`` turns what the calls returned into parts.
+    ``release``: each case's ``path_loads`` is set to None as soon as no part needs it any
+    more (after the guided parts for a strategy without a wander part, else after the wander
+    parts), before the frames are combined. A run's path loads are 2 MB on an 18 km route, 0.9
+    GB for 480 runs: a caller that keeps the cases only for :func:`pipeline.assess.finish`
+    (which reads no path loads) frees them this way.
 
     Returns
     -------
@@ -442,9 +450,24 @@ def route_damage(plan, cases: Sequence[dict], call=None, gather=None) -> dict[st
     call = call or part
     gather = gather or list
     by = {s: [c for c in cases if c["tag"]["strategy"] == s] for s in plan.strategies}
+    n_axles = _n_axles(cases)
     parts = gather([call("guided", plan, s, by[s]) for s in plan.strategies if by[s]])
-    parts += gather([call("wander", plan, s, by[s]) for s in wander_strategies(plan, parts)])
-    return combine(plan, parts, cases)
+    wander = wander_strategies(plan, parts)
+    if release:
+        _release([c for s in plan.strategies if s not in wander for c in by[s]])
+    parts += gather([call("wander", plan, s, by[s]) for s in wander])
+    if release:
+        _release(cases)
+    return combine(plan, parts, cases, n_axles=n_axles)
+
+
+def _n_axles(cases: Sequence[dict]) -> int:
+    return len({_axle(n) for n in cases[0]["path_loads"].wheel_names})
+
+
+def _release(cases: Sequence[dict]) -> None:
+    for c in cases:
+        c["path_loads"] = None
 
 
 def paper_rows(plan, cases, locations: pd.DataFrame, esal_rows: pd.DataFrame,

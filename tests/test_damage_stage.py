@@ -277,3 +277,40 @@ def test_column_chunks_repeat_scalars_and_refuse_missing_or_misshapen_columns():
     empty = damage.column_frame([], {"s": object, "x": np.float64})
     assert list(empty.columns) == ["s", "x"] and len(empty) == 0
     assert {len(v) for v in ch.columns().values()} == {5}  # a refused add adds nothing
+
+
+def test_release_frees_each_runs_path_loads_once_no_part_needs_them_and_changes_nothing():
+    # passive, sh and gh; gh has the lowest loads, so the wander comparison (passive, the
+    # proposed law when run, the best) takes passive and gh: sh's loads are freed after the
+    # guided parts, every load before the frames are combined, and the frames are the same
+    plan = _real_plan(40, compare=0.25)
+    plan.strategies = ("passive", "sh", "gh")
+
+    def cases():
+        out = []
+        for s, f in (("passive", 62e3), ("sh", 64e3), ("gh", 60e3)):
+            c = _uniform_case(40, f, peak_at=23)
+            c["tag"] = dict(c["tag"], strategy=s)
+            c["wheel_loads"] = c["wheel_loads"].assign(strategy=s)
+            out.append(c)
+        return out
+
+    seen = []
+
+    def call(kind, plan_, strategy, cs):
+        seen.append((kind, strategy, [c["path_loads"] is not None for c in all_cases]))
+        return damage.part(kind, plan_, strategy, cs)
+
+    all_cases = cases()
+    got = damage.route_damage(plan, all_cases, call, release=True)
+    assert [(k, s) for k, s, _ in seen] == [("guided", "passive"), ("guided", "sh"),
+                                           ("guided", "gh"), ("wander", "passive"),
+                                           ("wander", "gh")]
+    assert seen[2][2] == [True, True, True]  # the guided parts see every run's loads
+    assert seen[3][2] == seen[4][2] == [True, False, True]  # sh's freed before the wander parts
+    assert all(c["path_loads"] is None for c in all_cases)
+    kept = cases()
+    want = damage.route_damage(plan, kept)
+    assert all(c["path_loads"] is not None for c in kept)  # the default keeps them
+    for name in want:
+        pd.testing.assert_frame_equal(got[name], want[name])
