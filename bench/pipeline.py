@@ -64,7 +64,8 @@ def timed_run(route, strategies, workers):
         stages["vehicle (train simulations)"] = time.perf_counter() - t
         t = time.perf_counter()
         dmg = assess.damage_all(plan, cases, lambda *a: pool.submit(assess.damage_part, *a),
-                                lambda futures: [f.result() for f in futures])
+                                lambda futures: [f.result() for f in futures],
+                                release=True)  # as the flow
         stages["damage (per strategy, wander, sensitivity)"] = time.perf_counter() - t
     t = time.perf_counter()
     frames = assess.finish(plan, trajs, cases, dmg)

@@ -41,11 +41,18 @@ class PathLoads:
     wheel_names : tuple of str
     force_n : ndarray, wheels x cells, float32
         Mean tyre force (static + dynamic, >= 0) over the cell [N].
-    speed_m_s : ndarray, wheels x cells, float32
-        Mean speed while the wheel crossed the cell [m/s].
-    covered : ndarray of bool, wheels x cells
+    speed_m_s : ndarray, rows x cells, float32
+        Mean speed while the wheel crossed the cell [m/s]: one row per wheel, or with
+        ``speed_row`` one per distinct row.
+    covered : ndarray of bool, rows x cells
         Whether the wheel crossed the cell in the run (uncovered cells hold the static load and
-        the nearest covered speed).
+        the nearest covered speed); rows as ``speed_m_s``.
+    speed_row : tuple of int, optional
+        Each wheel's row of ``speed_m_s`` and ``covered``; None: row w is wheel w. The two
+        wheels of an axle share their chainage, so they cross every cell at the same time and
+        speed: :func:`path_loads_from_sums` keeps such identical rows once (an 18 km run's path
+        loads take 1.40 MB instead of 1.94 MB). Read a wheel's row with :meth:`wheel_speed`,
+        :meth:`wheel_covered`, or every wheel's with :meth:`speeds`, :meth:`coverage`.
     """
 
     x0_m: float
@@ -54,6 +61,41 @@ class PathLoads:
     force_n: np.ndarray
     speed_m_s: np.ndarray
     covered: np.ndarray
+    speed_row: tuple[int, ...] | None = None
+
+    def __post_init__(self):
+        nw, nc = np.shape(self.force_n)
+        if len(self.wheel_names) != nw:
+            raise ValueError(f"{len(self.wheel_names)} wheel names for {nw} force rows")
+        rows = nw if self.speed_row is None else len(set(self.speed_row))
+        if self.speed_row is not None and (
+                len(self.speed_row) != nw
+                or sorted(set(self.speed_row)) != list(range(np.shape(self.speed_m_s)[0]))):
+            raise ValueError(f"speed_row {self.speed_row} must give each of the {nw} wheels one "
+                             f"of the {np.shape(self.speed_m_s)[0]} speed rows, using each")
+        for name in ("speed_m_s", "covered"):
+            if np.shape(getattr(self, name)) != (rows, nc):
+                raise ValueError(f"{name} has shape {np.shape(getattr(self, name))}, expected "
+                                 f"({rows}, {nc})")
+
+    def _row(self, w: int) -> int:
+        return w if self.speed_row is None else self.speed_row[w]
+
+    def wheel_speed(self, w: int) -> np.ndarray:
+        """Wheel ``w``'s speed over the cells [m/s] (a view)."""
+        return self.speed_m_s[self._row(w)]
+
+    def wheel_covered(self, w: int) -> np.ndarray:
+        """Whether wheel ``w`` crossed each cell (a view)."""
+        return self.covered[self._row(w)]
+
+    def speeds(self) -> np.ndarray:
+        """Every wheel's speed, wheels x cells [m/s]."""
+        return self.speed_m_s if self.speed_row is None else self.speed_m_s[list(self.speed_row)]
+
+    def coverage(self) -> np.ndarray:
+        """Every wheel's coverage, wheels x cells."""
+        return self.covered if self.speed_row is None else self.covered[list(self.speed_row)]
 
     @property
     def n_cells(self) -> int:
@@ -138,7 +180,21 @@ def path_loads_from_sums(distance_m: np.ndarray, force_distance_n_m: np.ndarray,
         else:
             speed[w] = 0.0
     np.clip(force, 0.0, None, out=force)
-    return PathLoads(0.0, float(dx_m), tuple(wheel_names), force, speed, covered)
+    # wheels with the very same speeds and coverage (an axle's two) share one row
+    uniq: list[int] = []
+    row = []
+    for w in range(nw):
+        for r, u in enumerate(uniq):
+            if np.array_equal(speed[u], speed[w]) and np.array_equal(covered[u], covered[w]):
+                row.append(r)
+                break
+        else:
+            row.append(len(uniq))
+            uniq.append(w)
+    if len(uniq) == nw:
+        return PathLoads(0.0, float(dx_m), tuple(wheel_names), force, speed, covered)
+    return PathLoads(0.0, float(dx_m), tuple(wheel_names), force, speed[uniq], covered[uniq],
+                     speed_row=tuple(row))
 
 
 def segment_stats(values: np.ndarray, chainage: np.ndarray, start_m: float,
@@ -235,7 +291,7 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
             sds.append(int(seed))
             axles.append(_axle(name))
             loads.append(pl.force_n[w])
-            speeds.append(pl.speed_m_s[w])
+            speeds.append(pl.wheel_speed(w))
             reps.append([float(pp.get((pattern, y), 0.0)) / n_trips[pattern] for y in years])
     return Blocks(tuple(pats), tuple(sds), tuple(axles), np.asarray(loads, dtype=float),
                   np.asarray(speeds, dtype=float), np.asarray(reps, dtype=float).T)
@@ -567,8 +623,11 @@ class ColumnChunks:
 def column_frame(chunks: Sequence[dict], dtypes: dict) -> pd.DataFrame:
     """One frame from :meth:`ColumnChunks.columns` chunks (an empty frame with the columns
     when there are none)."""
+    # the concatenated columns are the frame's own: copy=False keeps pandas from copying them
+    # into consolidated blocks (another 0.13 GB for an 18 km route's hotspots)
     return pd.DataFrame({c: (np.concatenate([ch[c] for ch in chunks]) if chunks
-                             else np.empty(0, dtype=dt)) for c, dt in dtypes.items()})
+                             else np.empty(0, dtype=dt)) for c, dt in dtypes.items()},
+                        copy=False)
 
 
 COARSE_STRIDE = 5

@@ -314,3 +314,30 @@ def test_release_frees_each_runs_path_loads_once_no_part_needs_them_and_changes_
     assert all(c["path_loads"] is not None for c in kept)  # the default keeps them
     for name in want:
         pd.testing.assert_frame_equal(got[name], want[name])
+
+
+def test_path_loads_keep_identical_speed_rows_once_and_read_the_same():
+    cells = 30
+    dist = np.ones((4, cells))
+    dist[2:, 20:] = 0.0  # the second axle stops short of the end
+    force = np.arange(4 * cells, dtype=float).reshape(4, cells) * 1e3
+    speed = np.repeat(np.linspace(5.0, 12.0, cells)[None], 4, axis=0)
+    speed[2:] *= 1.1
+    names = ("a1.left", "a1.right", "a2.left", "a2.right")
+    pl = damage.path_loads_from_sums(dist, force, speed * dist, np.full(4, 6e4), names, 1.0)
+    assert pl.speed_row == (0, 0, 1, 1) and pl.speed_m_s.shape == (2, cells)
+    for w in range(4):
+        np.testing.assert_array_equal(pl.wheel_speed(w), pl.speeds()[w])
+        np.testing.assert_array_equal(pl.wheel_covered(w), dist[w] > 0)
+    np.testing.assert_allclose(pl.speeds()[:, :20], speed[:, :20], rtol=1e-6)
+    assert not pl.coverage()[2:, 20:].any() and pl.force_n[3, 25] == np.float32(6e4)
+    # rows that differ are all kept
+    speed[1, 3] += 0.5
+    every = damage.path_loads_from_sums(dist, force, speed * dist, np.full(4, 6e4), names, 1.0)
+    assert every.speed_row == (0, 1, 2, 2) and every.speed_m_s.shape == (3, cells)
+    np.testing.assert_allclose(every.wheel_speed(1)[3], speed[1, 3], rtol=1e-6)
+    with pytest.raises(ValueError, match="speed_row"):
+        damage.PathLoads(0.0, 1.0, names, pl.force_n, pl.speed_m_s, pl.covered, (0, 0, 1))
+    with pytest.raises(ValueError, match=r"covered has shape \(4, 30\), expected \(2, 30\)"):
+        damage.PathLoads(0.0, 1.0, names, pl.force_n, pl.speed_m_s, np.ones((4, cells), bool),
+                         (0, 0, 1, 1))

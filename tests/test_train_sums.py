@@ -50,10 +50,13 @@ def test_cell_sums_equal_the_sums_of_the_stored_series(runs):
                                       ls.cell_speed_distance_m2_s, full.static_wheel_load,
                                       full.wheel_names, grid.cell_m)
     assert ls.cell_distance_m.shape == (12, grid.n_cells) == ref.force_n.shape
-    np.testing.assert_array_equal(got.covered, ref.covered)
-    assert ref.covered.any(axis=1).all() and not ref.covered.all()  # partly covered
+    np.testing.assert_array_equal(got.coverage(), ref.coverage())
+    assert ref.coverage().any(axis=1).all() and not ref.coverage().all()  # partly covered
     np.testing.assert_allclose(got.force_n, ref.force_n, rtol=1e-6)   # float32 outputs
-    np.testing.assert_allclose(got.speed_m_s, ref.speed_m_s, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(got.speeds(), ref.speeds(), rtol=1e-6, atol=1e-6)
+    # an axle's two wheels share their chainage: their speed and coverage rows are kept once
+    assert got.speed_m_s.shape == (6, grid.n_cells)
+    assert got.speed_row == (0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5)
     # the raw sums against numpy's over the stored samples, to round-off
     wc, fd = full.wheel_chainage, full.tyre_force_dynamic
     for w in (0, 5, 11):
