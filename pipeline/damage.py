@@ -67,35 +67,35 @@ class PathLoads:
         nw, nc = np.shape(self.force_n)
         if len(self.wheel_names) != nw:
             raise ValueError(f"{len(self.wheel_names)} wheel names for {nw} force rows")
-        rows = nw if self.speed_row is None else len(set(self.speed_row))
-        if self.speed_row is not None and (
-                len(self.speed_row) != nw
-                or sorted(set(self.speed_row)) != list(range(np.shape(self.speed_m_s)[0]))):
+        rows = nw if self.speed_row is None else np.shape(self.speed_m_s)[0]
+        if self.speed_row is not None and (len(self.speed_row) != nw
+                                           or sorted(set(self.speed_row)) != list(range(rows))):
             raise ValueError(f"speed_row {self.speed_row} must give each of the {nw} wheels one "
-                             f"of the {np.shape(self.speed_m_s)[0]} speed rows, using each")
+                             f"of the {rows} speed rows, using each")
         for name in ("speed_m_s", "covered"):
             if np.shape(getattr(self, name)) != (rows, nc):
                 raise ValueError(f"{name} has shape {np.shape(getattr(self, name))}, expected "
                                  f"({rows}, {nc})")
 
-    def _row(self, w: int) -> int:
-        return w if self.speed_row is None else self.speed_row[w]
+    def _rows(self):
+        """Each wheel's row of ``speed_m_s`` and ``covered`` (an index)."""
+        return slice(None) if self.speed_row is None else list(self.speed_row)
 
     def wheel_speed(self, w: int) -> np.ndarray:
         """Wheel ``w``'s speed over the cells [m/s] (a view)."""
-        return self.speed_m_s[self._row(w)]
+        return self.speed_m_s[w if self.speed_row is None else self.speed_row[w]]
 
     def wheel_covered(self, w: int) -> np.ndarray:
         """Whether wheel ``w`` crossed each cell (a view)."""
-        return self.covered[self._row(w)]
+        return self.covered[w if self.speed_row is None else self.speed_row[w]]
 
     def speeds(self) -> np.ndarray:
         """Every wheel's speed, wheels x cells [m/s]."""
-        return self.speed_m_s if self.speed_row is None else self.speed_m_s[list(self.speed_row)]
+        return self.speed_m_s[self._rows()]
 
     def coverage(self) -> np.ndarray:
         """Every wheel's coverage, wheels x cells."""
-        return self.covered if self.speed_row is None else self.covered[list(self.speed_row)]
+        return self.covered[self._rows()]
 
     @property
     def n_cells(self) -> int:
@@ -180,17 +180,11 @@ def path_loads_from_sums(distance_m: np.ndarray, force_distance_n_m: np.ndarray,
         else:
             speed[w] = 0.0
     np.clip(force, 0.0, None, out=force)
-    # wheels with the very same speeds and coverage (an axle's two) share one row
-    uniq: list[int] = []
-    row = []
-    for w in range(nw):
-        for r, u in enumerate(uniq):
-            if np.array_equal(speed[u], speed[w]) and np.array_equal(covered[u], covered[w]):
-                row.append(r)
-                break
-        else:
-            row.append(len(uniq))
-            uniq.append(w)
+    # wheels with the very same speeds and coverage, bit for bit (an axle's two), share one row
+    seen: dict[bytes, int] = {}
+    row = [seen.setdefault(speed[w].tobytes() + covered[w].tobytes(), len(seen))
+           for w in range(nw)]
+    uniq = [row.index(r) for r in range(len(seen))]  # each row's first wheel
     if len(uniq) == nw:
         return PathLoads(0.0, float(dx_m), tuple(wheel_names), force, speed, covered)
     return PathLoads(0.0, float(dx_m), tuple(wheel_names), force, speed[uniq], covered[uniq],
@@ -605,7 +599,7 @@ class ColumnChunks:
             v = values[c]
             if np.ndim(v) == 0:
                 a = np.empty(n, dtype=dt)
-                a[:] = v if dt is not object else [v] * n  # one shared object per chunk
+                a.fill(v)  # a string: one object shared by the rows (np.full would copy it)
             else:
                 a = np.asarray(v, dtype=dt)
                 if a.shape != (n,):
