@@ -25,11 +25,12 @@ from datetime import timedelta
 from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
+from prefect.context import FlowRunContext
 from prefect.schedules import Cron
 
 from flows.runners import RespawningProcessPoolTaskRunner
 from models.errors import InputError
-from pipeline import assess
+from pipeline import assess, memory
 from pipeline.config import RouteConfig, SumoConfig, load_route
 
 
@@ -77,6 +78,17 @@ def _fault_injection(task_name: str) -> None:
     threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGKILL)).start()
 
 
+def _trim_worker(task, task_run, state) -> None:
+    """Task hook (completed or failed), run in the worker process: return the task's freed
+    memory to the system (:func:`pipeline.memory.trim`), so an idle worker does not keep the
+    heap of the largest task it ran (0.4-0.5 GB a worker after an 18 km damage part)."""
+    memory.trim()
+
+
+TRIM = {"on_completion": [_trim_worker], "on_failure": [_trim_worker]}
+"""The hooks of the tasks that run in worker processes."""
+
+
 @task(name="plan-route", cache_policy=NO_CACHE)
 def plan_route(route_dir: str, strategies: Sequence[str], years: Sequence[int] | None,
                seeds: int | None) -> assess.Plan:
@@ -98,7 +110,7 @@ def retry_unless_bad_input(task, task_run, state) -> bool:
 @task(name="simulate-traffic", task_run_name="traffic {pattern} trips {trips}",
       cache_key_fn=traffic_key, cache_expiration=timedelta(days=CACHE_DAYS),
       persist_result=True, retries=1, retry_delay_seconds=2,
-      retry_condition_fn=retry_unless_bad_input)
+      retry_condition_fn=retry_unless_bad_input, **TRIM)
 def simulate_traffic(sumo: SumoConfig, input_hashes: dict, pattern: str, trips: list,
                      jobs: list, cache_dir: str | None = None) -> list:
     """The SUMO sample trips of a pattern, one after the other (``input_hashes``, the traffic
@@ -114,7 +126,7 @@ def simulate_traffic(sumo: SumoConfig, input_hashes: dict, pattern: str, trips: 
 @task(name="simulate-vehicle",
       task_run_name="simulate {day_type} {strategy} ({n_runs} trips)",
       cache_key_fn=vehicle_key, cache_expiration=timedelta(days=CACHE_DAYS),
-      persist_result=True)
+      persist_result=True, **TRIM)
 def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, strategy: str,
                      n_runs: int, jobs: list, trajectories: list) -> list:
     """The train with one damper strategy over every sample trip of a day type
@@ -135,7 +147,8 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
             for job, t in zip(jobs, flat)]
 
 
-@task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE)
+@task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE,
+      **TRIM)
 def compute_damage(kind: str, plan: assess.Plan, strategy: str, cases: list) -> dict:
     """One strategy's part of the damage stage (guided, or the wander comparison)."""
     return assess.damage_part(kind, plan, strategy, cases)
@@ -162,6 +175,42 @@ def build_report(out_dir: str, route: str, run_id: str) -> str:
     from reports.route_report import build_report as _build
 
     return str(_build(out_dir, route, run_id))
+
+
+def _take(futures: list) -> list:
+    """The futures' values, in order; each future is dropped from ``futures`` as soon as its
+    value is taken. A process-pool task's future keeps the task's pickled result for as long
+    as it lives, besides the value: for an 18 km route's vehicle runs, 0.7 GB held twice."""
+    out = []
+    for i, f in enumerate(futures):
+        out.append(f.result())
+        futures[i] = None
+    return out
+
+
+def _in_flight(submit, limit: int | None):
+    """``submit`` that first waits until fewer than ``limit`` of the futures it returned are
+    unfinished (no limit: ``submit`` itself).
+
+    Prefect's process-pool task runner pickles a task's arguments as soon as it is submitted
+    and keeps the bytes until the task has run: eight damage parts of an 18 km route submitted
+    at once would hold all their vehicle runs' path loads a second time (84 MB a part). With
+    ``limit`` = the pool's workers, a part is pickled when a worker is about to be free.
+    """
+    if not limit:
+        return submit
+    from prefect.futures import as_completed
+
+    pending: list = []
+
+    def call(*args, **kwargs):
+        while len(pending) >= limit:
+            pending.remove(next(as_completed(pending)))
+        fut = submit(*args, **kwargs)
+        pending.append(fut)
+        return fut
+
+    return call
 
 
 def _progress(futures: list, label: str) -> None:
@@ -250,7 +299,7 @@ def assess_route(route_dir: str, out_dir: str = "out",
 
         def gather(traj_futures, case_futures):
             _progress(traj_futures + case_futures, f"{plan.route}: simulations")
-            return [f.result() for f in traj_futures], [f.result() for f in case_futures]
+            return _take(traj_futures), _take(case_futures)
 
         trajectories, cases = assess.simulate_all(
             plan, lambda p, jobs: traffic.submit(plan.config.sumo, t_hashes, p,
@@ -259,16 +308,20 @@ def assess_route(route_dir: str, out_dir: str = "out",
                                                      jobs, tfs),
             gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
-        # release: each run's path loads are freed once no damage part needs them
-        dmg = assess.damage_all(plan, cases, compute_damage.submit,
-                                lambda futures: [f.result() for f in futures], release=True)
+        # release: each run's path loads are freed once no damage part needs them; a part's
+        # runs are pickled when it is submitted, so no more are submitted than can run
+        workers = getattr(FlowRunContext.get().task_runner, "max_workers", None)
+        dmg = assess.damage_all(plan, cases, _in_flight(compute_damage.submit, workers),
+                                _take, release=True)
         frames = assemble_datasets(plan, trajectories, cases, dmg)
         # the vehicle runs' frames and the damage parts are in the frames now: free them
         # before writing and reporting
         del trajectories, cases, dmg
+        memory.trim()
         write_datasets(out_dir, plan, frames, run_id, started)
         _artifacts(plan, frames, run_id)
         del frames  # the report reads the Parquet it was written to
+        memory.trim()
         if report:
             path = build_report(out_dir, plan.route, run_id)
             logger.info("report: %s", path)

@@ -141,6 +141,11 @@ class RespawningProcessPoolTaskRunner(ProcessPoolTaskRunner):
         super().__init__(max_workers=max_workers)
         self.max_respawns = max_respawns
 
+    @property
+    def max_workers(self) -> int:
+        """The pool's number of worker processes."""
+        return self._max_workers
+
     def duplicate(self):
         dup = super().duplicate()
         dup.max_respawns = self.max_respawns

@@ -706,7 +706,9 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
         ``jobs`` (a list, or a future of it)
     gather : callable ``(trajectories, cases) -> (trajectories, cases)``, optional
         Turns what the calls returned into values (e.g. waits on futures); default: they are
-        values already. ``bundled``: both lists hold the calls' lists.
+        values already. ``bundled``: both lists hold the calls' lists, and they are the only
+        references kept here to what the calls returned (``gather`` may drop each future
+        from its list as it takes the value).
     bundled : bool
         Fewer, larger calls, for an executor with a fixed cost per task (Prefect): one traffic
         call per pattern over its sample trips, one vehicle call per day type and strategy over
@@ -731,15 +733,19 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
     by_day: dict[str, list[str]] = {}
     for pattern, idx in by_pattern.items():
         by_day.setdefault(plan.traffic_jobs[idx[0]]["day_type"], []).append(pattern)
-    calls = []
+    calls, bundles = [], []
     for day, patterns in by_day.items():
         idx = [i for p in patterns for i in by_pattern[p]]
         jobs = [plan.traffic_jobs[i] for i in idx]
         for s in plan.strategies:
-            calls.append((idx, s, vehicle_call(day, s, jobs, [t_calls[p] for p in patterns])))
-    bundles = [c[2] for c in calls]
-    t_bundles, bundles = gather(list(t_calls.values()), bundles) if gather is not None \
-        else (list(t_calls.values()), bundles)
+            calls.append((idx, s))
+            bundles.append(vehicle_call(day, s, jobs, [t_calls[p] for p in patterns]))
+    # the lists given to gather hold the only references to what the calls returned here, so
+    # a gather that drops each future as it takes its value frees it (its pickled result)
+    t_bundles = list(t_calls.values())
+    del t_calls
+    t_bundles, bundles = gather(t_bundles, bundles) if gather is not None \
+        else (t_bundles, bundles)
     trajs: list = [None] * len(plan.traffic_jobs)
     for idx, t_bundle in zip(by_pattern.values(), t_bundles):
         if len(t_bundle) != len(idx):
@@ -749,7 +755,7 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
     ns = len(plan.strategies)
     pos = {s: k for k, s in enumerate(plan.strategies)}
     cases: list = [None] * (len(plan.traffic_jobs) * ns)
-    for (idx, s, _), bundle in zip(calls, bundles):
+    for (idx, s), bundle in zip(calls, bundles):
         if len(bundle) != len(idx):
             raise RuntimeError(f"a vehicle call for {len(idx)} trips returned {len(bundle)} cases")
         for i, case in zip(idx, bundle):

@@ -516,8 +516,13 @@ def _n_axles(cases: Sequence[dict]) -> int:
 
 
 def _release(cases: Sequence[dict]) -> None:
+    """Drop the cases' path loads and return the freed pages to the system
+    (:func:`pipeline.memory.trim`: glibc would keep them in this process's heap)."""
+    from pipeline import memory
+
     for c in cases:
         c["path_loads"] = None
+    memory.trim()
 
 
 def paper_rows(plan, cases, locations: pd.DataFrame, esal_rows: pd.DataFrame,

@@ -428,3 +428,50 @@ def test_killed_vehicle_worker_costs_a_retry_not_the_run(process_run, route, tmp
         pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert datasets.read(tmp_path, "runs", route="small",
                          run_id=run_k).status.tolist() == ["succeeded"]
+
+
+def test_damage_parts_are_submitted_no_faster_than_workers_free(prefect_server):
+    """flows.assess_flow._in_flight: a task's arguments are pickled at submission, so no more
+    are submitted than `limit`; _take gives the values in order and drops each future."""
+    import threading
+    import time
+
+    from prefect import flow, task
+    from prefect.task_runners import ThreadPoolTaskRunner
+
+    from flows.assess_flow import _in_flight, _take
+
+    lock = threading.Lock()
+    state = {"now": 0, "most": 0, "finished": 0, "most_unfinished": 0}
+
+    @task
+    def part(i: int) -> int:
+        with lock:
+            state["now"] += 1
+            state["most"] = max(state["most"], state["now"])
+        time.sleep(0.3)
+        with lock:
+            state["now"] -= 1
+            state["finished"] += 1
+        return i * i
+
+    @flow(task_runner=ThreadPoolTaskRunner(max_workers=4))
+    def fan_out(limit):
+        submit = _in_flight(part.submit, limit)
+        futures = []
+        for i in range(6):
+            futures.append(submit(i))
+            with lock:  # submitted, and not returned yet (an upper bound of those unfinished)
+                unfinished = len(futures) - state["finished"]
+            state["most_unfinished"] = max(state["most_unfinished"], unfinished)
+        values = _take(futures)
+        return values, futures
+
+    values, futures = fan_out(2)
+    assert values == [i * i for i in range(6)]
+    assert futures == [None] * 6
+    assert state["most_unfinished"] <= 2 and state["most"] <= 2
+    # without a limit the four threads run four parts at once
+    state.update(most=0, most_unfinished=0, finished=0)
+    values, _ = fan_out(None)
+    assert values == [i * i for i in range(6)] and state["most"] > 2
