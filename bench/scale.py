@@ -18,6 +18,15 @@ RSS (shared pages counted in each process: an upper bound) and the sum of their 
 printed (and kept in ``results.json``, ``stage_memory_b``) per stage, with the main process's
 own share, to show which stage sets the peak and which process holds it.
 
+``--flow`` runs the product instead: ``trackwear run`` on the generated route (the Prefect flow,
+its process-pool task runner and the temporary Prefect server a run without
+``PREFECT_API_URL`` starts), with fresh Prefect and trackwear caches. Its wall time and the peak
+memory of its process tree are kept, with the PSS of each kind of process at the peak (flow,
+server, workers, SUMO); the flow's stage times are not seen from outside it. The flow differs
+from the plain stages in what it holds: Prefect pickles each submitted task's arguments at
+submission, its task runner keeps its workers (and their heaps) for the whole run, its server
+is a process of its own, and it runs a pattern's SUMO trips in one task.
+
 The layered-response cache of the damage stage (``$TRACKWEAR_CACHE``) is a fresh empty folder
 per case unless ``--warm-responses``: a cold first run, the worst case.
 
@@ -50,7 +59,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 from models.control import STRATEGIES  # noqa: E402
-from pipeline import assess  # noqa: E402
+from pipeline import assess, memory  # noqa: E402
 
 
 def _load_generator():
@@ -88,6 +97,11 @@ class MemorySampler:
         """The stage being run (set by the caller): peaks are also kept per stage."""
         self.by_stage: dict[str, dict[str, int]] = {}
         """stage -> peak summed ``rss``, ``pss`` and the main process's own ``main_pss``."""
+        self.include_self = True
+        """False: only the descendants count (this process only starts and watches them)."""
+        self.classify = None
+        """Optional ``pid -> kind``: the PSS per kind of process is kept at the peak."""
+        self.peak_by_kind: dict[str, int] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         try:
@@ -143,12 +157,20 @@ class MemorySampler:
     def sample(self) -> None:
         rss = pss = main = 0
         me = os.getpid()
+        kinds: dict[str, int] = {}
         for pid in self._pids():
+            if pid == me and not self.include_self:
+                continue
             r, p = self._rss_pss(pid)
             rss += r
             pss += p
             main = p if pid == me else main
+            if self.classify is not None:
+                k = self.classify(pid)
+                kinds[k] = kinds.get(k, 0) + p
         self.peak_rss = max(self.peak_rss, rss)
+        if pss > self.peak_pss and self.classify is not None:
+            self.peak_by_kind = kinds
         self.peak_pss = max(self.peak_pss, pss)
         if self.stage:
             st = self.by_stage.setdefault(self.stage, {"rss": 0, "pss": 0, "main_pss": 0})
@@ -188,21 +210,27 @@ def _warm(_):
     return os.getpid()
 
 
+# each job trims its worker's heap when done, as the flow's task hooks do
+# (flows.assess_flow.TRIM, pipeline.memory.trim)
+
 def _timed_traffic(sumo, job):
     t = time.perf_counter()
     out = assess.run_traffic(sumo, job)
+    memory.trim()
     return time.perf_counter() - t, out
 
 
 def _timed_vehicle(cfg, pattern, strategy, trip, trajectory):
     t = time.perf_counter()
     out = assess.run_vehicle(cfg, pattern, strategy, trip, trajectory)
+    memory.trim()
     return time.perf_counter() - t, out
 
 
 def _timed_damage(kind, plan, strategy, cases):
     t = time.perf_counter()
     out = assess.damage_part(kind, plan, strategy, cases)
+    memory.trim()
     return time.perf_counter() - t, out
 
 
@@ -280,12 +308,14 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             frames = assess.finish(plan, trajs, cases, dmg)
             stages["assemble"] = time.perf_counter() - t
             del cases, dmg  # as the flow does: the stage results are in the frames now
+            memory.trim()
             with tempfile.TemporaryDirectory(prefix="trackwear-scale-out-") as out:
                 t = time.perf_counter()
                 mem.stage = "write"
                 now = dt.datetime.now(dt.UTC)
                 assess.write_outputs(out, plan, frames, "bench", now, now)
                 del frames  # as the flow does: the report reads the Parquet
+                memory.trim()
                 stages["write"] = time.perf_counter() - t
                 t = time.perf_counter()
                 mem.stage = "report"
@@ -310,6 +340,62 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
                 stage_memory_b=mem.by_stage,
                 traffic_jobs=traffic_jobs, vehicle_jobs=vehicle_jobs, damage_jobs=damage_jobs,
                 case_b=case_b, report_error=report_error)
+
+
+def _process_kind(flow_pid: int):
+    """``pid -> kind`` for a ``trackwear run`` process tree: the flow's own process, the
+    temporary Prefect server, the task runner's worker processes, SUMO's processes."""
+    def kind(pid: int) -> str:
+        if pid == flow_pid:
+            return "flow"
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            return "other"
+        if "_worker_main" in cmd or "sumo" in os.path.basename(cmd.split(" ", 1)[0]):
+            return "sumo"
+        if "uvicorn" in cmd or "prefect" in cmd and "server" in cmd:
+            return "server"
+        if "multiprocessing" in cmd:
+            return "workers"
+        return "other"
+    return kind
+
+
+def timed_flow(route, strategies, seeds: int, workers: int, progress=print) -> dict:
+    """Run the product itself on a route: ``trackwear run`` (the Prefect flow, its process-pool
+    task runner with ``workers`` workers, its temporary Prefect server as a nightly run without
+    ``PREFECT_API_URL`` starts), with fresh Prefect and trackwear caches (a cold run: no
+    simulation is cached). Wall time and the peak memory of its whole process tree, with the
+    PSS of each kind of process at the peak; stage times are not seen from outside the flow."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory(prefix="trackwear-scale-flow-") as tmp:
+        env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
+        env.update(PREFECT_HOME=os.path.join(tmp, "prefect"),
+                   TRACKWEAR_CACHE=os.path.join(tmp, "cache"))
+        cmd = [sys.executable, "-c", "import sys; from flows.cli import main; sys.exit(main())",
+               "run", str(route), "--out", os.path.join(tmp, "out"), "--strategies",
+               ",".join(strategies), "--seeds", str(seeds), "--workers", str(workers)]
+        log = Path(tmp) / "flow.log"
+        mem = MemorySampler(period_s=0.5)
+        mem.include_self = False
+        with mem, open(log, "wb") as out:
+            t = time.perf_counter()
+            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                    cwd=os.path.dirname(_HERE))
+            mem.classify = _process_kind(proc.pid)
+            rc = proc.wait()
+            wall = time.perf_counter() - t
+        if rc != 0:
+            tail = log.read_text(errors="replace")[-3000:]
+            raise RuntimeError(f"trackwear run failed (exit code {rc}):\n{tail}")
+    progress(f"    flow: wall {wall:.1f} s, peak PSS {_gb(mem.peak_pss)} GB: " + ", ".join(
+        f"{k} {_gb(v)}" for k, v in sorted(mem.peak_by_kind.items())))
+    return dict(mode="flow", wall_s=wall, peak_rss_b=mem.peak_rss, peak_pss_b=mem.peak_pss,
+                peak_pss_by_process_b=mem.peak_by_kind, memory_samples=mem.samples,
+                strategies=len(strategies), seeds=seeds)
 
 
 # --- estimate ----------------------------------------------------------------------------------
@@ -482,6 +568,10 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-responses", action="store_true",
                     help="keep the damage stage's response cache ($TRACKWEAR_CACHE) instead "
                          "of a fresh one per case")
+    ap.add_argument("--flow", action="store_true",
+                    help="run the product instead of the plain stages: `trackwear run` (the "
+                         "Prefect flow with its temporary server), cold; wall time and peak "
+                         "memory of its process tree by kind of process")
     ap.add_argument("--also", action="append", default=[],
                     help="results.json of an earlier run to add to the table and estimate")
     ap.add_argument("--out", default=os.path.join(tempfile.gettempdir(), "trackwear-scale"),
@@ -517,9 +607,11 @@ def main(argv=None) -> int:
                 if not args.warm_responses:
                     os.environ["TRACKWEAR_CACHE"] = cache
                 try:
-                    print(f"  {km:g} km, {w} worker(s):", flush=True)
-                    r = timed_run(route, strategies, seeds, w,
-                                  progress=lambda m: print(m, flush=True))
+                    print(f"  {km:g} km, {w} worker(s){', flow' if args.flow else ''}:",
+                          flush=True)
+                    timed = timed_flow if args.flow else timed_run
+                    r = timed(route, strategies, seeds, w,
+                              progress=lambda m: print(m, flush=True))
                 finally:
                     if saved is None:
                         os.environ.pop("TRACKWEAR_CACHE", None)
@@ -530,16 +622,30 @@ def main(argv=None) -> int:
                      warm_responses=args.warm_responses)
             print(f"    wall {r['wall_s']:.1f} s, peak RSS {_gb(r['peak_rss_b'])} GB, "
                   f"PSS {_gb(r['peak_pss_b'])} GB", flush=True)
-            print("    peak PSS per stage, all processes (main process): " + ", ".join(
-                f"{k} {_gb(v['pss'])} ({_gb(v['main_pss'])})"
-                for k, v in r["stage_memory_b"].items()) + " GB", flush=True)
+            if "stage_memory_b" in r:
+                print("    peak PSS per stage, all processes (main process): " + ", ".join(
+                    f"{k} {_gb(v['pss'])} ({_gb(v['main_pss'])})"
+                    for k, v in r["stage_memory_b"].items()) + " GB", flush=True)
             measured.append(r)
             results.append(r)
             (out / "results.json").write_text(json.dumps(
                 {"argv": sys.argv if argv is None else argv, "results": measured}, indent=1))
 
-    print("\nstage shares of the wall time; RSS/PSS: peak of all processes together\n")
-    print(table(results))
+    flows = [r for r in results if r.get("mode") == "flow"]
+    results = [r for r in results if r.get("mode") != "flow"]
+    if results:
+        print("\nstage shares of the wall time; RSS/PSS: peak of all processes together\n")
+        print(table(results))
+    if flows:
+        print("\n`trackwear run` (the flow): wall time, peak of its process tree, PSS per kind "
+              "of process at the peak\n")
+        for r in flows:
+            print(f"  {r['length_km']:g} km, {r['workers']} worker(s), {r['day_types']}x"
+                  f"{r['bands']} patterns, {r['strategies']} strategies, {r['seeds']} seeds: "
+                  f"{r['wall_s']:.1f} s, RSS {_gb(r['peak_rss_b'])} GB, PSS "
+                  f"{_gb(r['peak_pss_b'])} GB ("
+                  + ", ".join(f"{k} {_gb(v)}" for k, v in
+                              sorted(r["peak_pss_by_process_b"].items())) + ")")
     lin = linearity(results)
     if lin:
         print("\n" + lin)
@@ -553,13 +659,14 @@ def main(argv=None) -> int:
     print(f"\ntarget: {TARGET['length_km']:g} km, {TARGET['day_types']} day types x "
           f"{TARGET['bands']} bands, {TARGET['strategies']} strategies, {TARGET['seeds']} "
           f"seeds, within {TARGET_WALL_S / 60:g} min and {_gb(TARGET_MEM_B)} GB")
-    hits = [r for r in results if is_target(r)]
+    hits = [r for r in results + flows if is_target(r)]
     for r in hits:
         ok = r["wall_s"] <= TARGET_WALL_S and r["peak_rss_b"] <= TARGET_MEM_B
-        print(f"  measured, {r['workers']} worker(s): {r['wall_s'] / 60:.1f} min, RSS "
+        print(f"  measured{' (flow)' if r.get('mode') == 'flow' else ''}, {r['workers']} "
+              f"worker(s): {r['wall_s'] / 60:.1f} min, RSS "
               f"{_gb(r['peak_rss_b'])} GB (PSS {_gb(r['peak_pss_b'])}): "
               f"{'MET' if ok else 'NOT met'}")
-    if not hits:
+    if not hits and results:
         tspec = synthetic.RouteSpec(TARGET["length_km"], args.stops_per_km, args.signals_per_km,
                                     TARGET["day_types"], TARGET["bands"], args.route_seed)
         demand = list(synthetic.demand_table(tspec).values())
