@@ -280,6 +280,7 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
             case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL))
                          for c in sample) / len(sample)
             del sample
+            memory.trim()  # as the flow does after the simulations
             stages["vehicle"] = time.perf_counter() - t
             progress(f"    vehicle {stages['vehicle']:.1f} s (per run "
                      f"{sum(vehicle_jobs) / len(vehicle_jobs):.1f} s)")

@@ -308,6 +308,7 @@ def assess_route(route_dir: str, out_dir: str = "out",
                                                      jobs, tfs),
             gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
+        memory.trim()  # the futures' pickled results, dropped as the values were taken
         # release: each run's path loads are freed once no damage part needs them; a part's
         # runs are pickled when it is submitted, so no more are submitted than can run
         workers = getattr(FlowRunContext.get().task_runner, "max_workers", None)
