@@ -20,7 +20,7 @@ own share, to show which stage sets the peak and which process holds it.
 
 ``--flow`` runs the product instead: ``trackwear run`` on the generated route (the Prefect flow,
 its process-pool task runner and the temporary Prefect server a run without
-``PREFECT_API_URL`` starts), with fresh Prefect and trackwear caches. Its wall time and the peak
+``PREFECT_API_URL`` starts), with a fresh Prefect home, so no simulation is cached. Its wall time and the peak
 memory of its process tree are kept, with the PSS of each kind of process at the peak (flow,
 server, workers, SUMO); the flow's stage times are not seen from outside it. The flow differs
 from the plain stages in what it holds: Prefect pickles each submitted task's arguments at
@@ -88,7 +88,7 @@ QUICK = dict(day_types=1, bands=1, strategies="passive,improved-sh-gh-add", seed
 class MemorySampler:
     """Peak summed RSS and PSS of this process and all its descendants, every ``period_s``."""
 
-    def __init__(self, period_s: float = 0.2):
+    def __init__(self, period_s: float = 0.2, include_self: bool = True):
         self.period_s = period_s
         self.peak_rss = 0
         self.peak_pss = 0
@@ -97,7 +97,7 @@ class MemorySampler:
         """The stage being run (set by the caller): peaks are also kept per stage."""
         self.by_stage: dict[str, dict[str, int]] = {}
         """stage -> peak summed ``rss``, ``pss`` and the main process's own ``main_pss``."""
-        self.include_self = True
+        self.include_self = include_self
         """False: only the descendants count (this process only starts and watches them)."""
         self.classify = None
         """Optional ``pid -> kind``: the PSS per kind of process is kept at the peak."""
@@ -354,9 +354,9 @@ def _process_kind(flow_pid: int):
                 cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             return "other"
-        if "_worker_main" in cmd or "sumo" in os.path.basename(cmd.split(" ", 1)[0]):
+        if "_worker_main" in cmd:  # a SUMO trip's process (libsumo runs in it)
             return "sumo"
-        if "uvicorn" in cmd or "prefect" in cmd and "server" in cmd:
+        if "uvicorn" in cmd or ("prefect" in cmd and "server" in cmd):
             return "server"
         if "multiprocessing" in cmd:
             return "workers"
@@ -367,21 +367,20 @@ def _process_kind(flow_pid: int):
 def timed_flow(route, strategies, seeds: int, workers: int, progress=print) -> dict:
     """Run the product itself on a route: ``trackwear run`` (the Prefect flow, its process-pool
     task runner with ``workers`` workers, its temporary Prefect server as a nightly run without
-    ``PREFECT_API_URL`` starts), with fresh Prefect and trackwear caches (a cold run: no
-    simulation is cached). Wall time and the peak memory of its whole process tree, with the
-    PSS of each kind of process at the peak; stage times are not seen from outside the flow."""
+    ``PREFECT_API_URL`` starts), with a fresh Prefect home (a cold run: no simulation is
+    cached) and the case's ``$TRACKWEAR_CACHE`` as :func:`main` sets it. Wall time and the
+    peak memory of its whole process tree, with the PSS of each kind of process at the peak;
+    stage times are not seen from outside the flow."""
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="trackwear-scale-flow-") as tmp:
         env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
-        env.update(PREFECT_HOME=os.path.join(tmp, "prefect"),
-                   TRACKWEAR_CACHE=os.path.join(tmp, "cache"))
+        env["PREFECT_HOME"] = os.path.join(tmp, "prefect")
         cmd = [sys.executable, "-c", "import sys; from flows.cli import main; sys.exit(main())",
                "run", str(route), "--out", os.path.join(tmp, "out"), "--strategies",
                ",".join(strategies), "--seeds", str(seeds), "--workers", str(workers)]
         log = Path(tmp) / "flow.log"
-        mem = MemorySampler(period_s=0.5)
-        mem.include_self = False
+        mem = MemorySampler(period_s=0.5, include_self=False)
         with mem, open(log, "wb") as out:
             t = time.perf_counter()
             proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env,

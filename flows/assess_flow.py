@@ -80,8 +80,8 @@ def _fault_injection(task_name: str) -> None:
 
 def _trim_worker(task, task_run, state) -> None:
     """Task hook (completed or failed), run in the worker process: return the task's freed
-    memory to the system (:func:`pipeline.memory.trim`), so an idle worker does not keep the
-    heap of the largest task it ran (0.4-0.5 GB a worker after an 18 km damage part)."""
+    memory to the system (:func:`pipeline.memory.trim`) before the worker waits for the next
+    task."""
     memory.trim()
 
 
@@ -180,7 +180,8 @@ def build_report(out_dir: str, route: str, run_id: str) -> str:
 def _take(futures: list) -> list:
     """The futures' values, in order; each future is dropped from ``futures`` as soon as its
     value is taken. A process-pool task's future keeps the task's pickled result for as long
-    as it lives, besides the value: for an 18 km route's vehicle runs, 0.7 GB held twice."""
+    as it lives, besides the value: an 18 km route's 480 vehicle runs carry 0.7 GB of path
+    loads, which the futures would hold a second time."""
     out = []
     for i, f in enumerate(futures):
         out.append(f.result())

@@ -9,8 +9,9 @@ most of those pages after the loads are freed, and a worker process keeps the me
 largest task it ran while it waits idle for the next. ``malloc_trim(0)`` returns every free
 whole page of every heap (glibc >= 2.8); Dask's workers trim for the same reason.
 
-:func:`trim` is called where a stage has just freed much (the flow after the damage stage,
-after assembling and after writing; each worker process after each task). It only returns
+:func:`trim` is called where a stage has just freed much: the damage stage after it releases
+path loads, the flow after gathering the simulations, after assembling and after writing, and
+each worker process after each task (a task hook of the flow). It only returns
 pages that are free: results are unchanged. Elsewhere than glibc (musl, macOS) it only
 collects garbage.
 """
