@@ -4,9 +4,10 @@ CPython and numpy allocate through the C library's ``malloc``. glibc keeps what 
 heaps for reuse: a page is returned to the system only when it lies at the top of a heap (and
 more than ``M_TRIM_THRESHOLD`` is free there), or when the allocation was large enough to be
 mapped on its own, and glibc raises that size (``M_MMAP_THRESHOLD``) every time such a block is
-freed. A process that once held a route's path loads (0.7 GB on an 18 km route) therefore keeps
-most of those pages after the loads are freed, and a worker process keeps the memory of the
-largest task it ran while it waits idle for the next. ``malloc_trim(0)`` returns every free
+freed. A process that once held a route's path loads (0.7 GB on an 18 km route) can therefore
+keep many of those pages after the loads are freed, and a worker process the memory of the
+largest task it ran while it waits idle for the next (measured: the flow's process stayed at
+1.2-1.4 GB on an 18 km route with 54 runs after its vehicle runs' frames were freed). ``malloc_trim(0)`` returns every free
 whole page of every heap (glibc >= 2.8); Dask's workers trim for the same reason.
 
 :func:`trim` is called where a stage has just freed much: the damage stage after it releases
