@@ -46,6 +46,7 @@ import functools
 import importlib.util
 import json
 import os
+import re
 import sys
 import tempfile
 import threading
@@ -102,6 +103,8 @@ class MemorySampler:
         self.classify = None
         """Optional ``pid -> kind``: the PSS per kind of process is kept at the peak."""
         self.peak_by_kind: dict[str, int] = {}
+        self.timeline: list[tuple[float, int, dict[str, int]]] | None = None
+        """Set to a list to keep every sample: (``time.time()``, summed PSS, PSS per kind)."""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         try:
@@ -169,6 +172,8 @@ class MemorySampler:
                 k = self.classify(pid)
                 kinds[k] = kinds.get(k, 0) + p
         self.peak_rss = max(self.peak_rss, rss)
+        if self.timeline is not None:
+            self.timeline.append((time.time(), pss, kinds))
         if pss > self.peak_pss and self.classify is not None:
             self.peak_by_kind = kinds
         self.peak_pss = max(self.peak_pss, pss)
@@ -364,13 +369,15 @@ def _process_kind(flow_pid: int):
     return kind
 
 
-def timed_flow(route, strategies, seeds: int, workers: int, progress=print) -> dict:
+def timed_flow(route, strategies, seeds: int, workers: int, progress=print,
+               keep_log=None) -> dict:
     """Run the product itself on a route: ``trackwear run`` (the Prefect flow, its process-pool
     task runner with ``workers`` workers, its temporary Prefect server as a nightly run without
     ``PREFECT_API_URL`` starts), with a fresh Prefect home (a cold run: no simulation is
     cached) and the case's ``$TRACKWEAR_CACHE`` as :func:`main` sets it. Wall time and the
-    peak memory of its whole process tree, with the PSS of each kind of process at the peak;
-    stage times are not seen from outside the flow."""
+    peak memory of its whole process tree, with the PSS of each kind of process at the peak,
+    and per stage as :func:`flow_stage_peaks` reads them from the flow's log (copied to
+    ``keep_log`` if given)."""
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="trackwear-scale-flow-") as tmp:
@@ -379,23 +386,79 @@ def timed_flow(route, strategies, seeds: int, workers: int, progress=print) -> d
         cmd = [sys.executable, "-c", "import sys; from flows.cli import main; sys.exit(main())",
                "run", str(route), "--out", os.path.join(tmp, "out"), "--strategies",
                ",".join(strategies), "--seeds", str(seeds), "--workers", str(workers)]
-        log = Path(tmp) / "flow.log"
         mem = MemorySampler(period_s=0.5, include_self=False)
-        with mem, open(log, "wb") as out:
+        mem.timeline = []
+        lines: list[tuple[float, str]] = []
+        with mem:
             t = time.perf_counter()
-            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env,
-                                    cwd=os.path.dirname(_HERE))
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    env=env, cwd=os.path.dirname(_HERE))
             mem.classify = _process_kind(proc.pid)
+            for raw in proc.stdout:  # each line with the time it arrived: the stages' ends
+                lines.append((time.time(), raw.decode(errors="replace").rstrip("\n")))
             rc = proc.wait()
             wall = time.perf_counter() - t
+        text = "\n".join(line for _, line in lines) + "\n"
+        if keep_log is not None:
+            Path(keep_log).parent.mkdir(parents=True, exist_ok=True)
+            Path(keep_log).write_text(text)
         if rc != 0:
-            tail = log.read_text(errors="replace")[-3000:]
-            raise RuntimeError(f"trackwear run failed (exit code {rc}):\n{tail}")
+            raise RuntimeError(f"trackwear run failed (exit code {rc}):\n{text[-3000:]}")
+    stages = flow_stage_peaks(lines, mem.timeline)
     progress(f"    flow: wall {wall:.1f} s, peak PSS {_gb(mem.peak_pss)} GB: " + ", ".join(
         f"{k} {_gb(v)}" for k, v in sorted(mem.peak_by_kind.items())))
+    for st, v in stages.items():
+        progress(f"      {st}: {v['seconds']:.0f} s, peak PSS {_gb(v['pss'])} GB ("
+                 + ", ".join(f"{k} {_gb(b)}" for k, b in sorted(v["by_kind"].items())) + ")")
     return dict(mode="flow", wall_s=wall, peak_rss_b=mem.peak_rss, peak_pss_b=mem.peak_pss,
                 peak_pss_by_process_b=mem.peak_by_kind, memory_samples=mem.samples,
-                strategies=len(strategies), seeds=seeds)
+                stage_memory_b=stages, strategies=len(strategies), seeds=seeds)
+
+
+_TASK_LINE = re.compile(r"Task run '([^']*)' - Finished in state")
+_TASK_STAGES = (("traffic ", "simulations"), ("simulate ", "simulations"),
+                ("damage ", "damage"))
+_FLOW_LINES = (("simulated ", "simulations"), ("computed the damage stage", "damage"),
+               ("assembled ", "assemble"), ("wrote the datasets", "write"),
+               ("report: ", "report"))
+
+
+def flow_stage_peaks(lines, timeline) -> dict[str, dict]:
+    """Peak PSS per stage of a ``trackwear run`` from its console lines, each with the
+    ``time.time()`` it arrived, and a memory timeline (:attr:`MemorySampler.timeline`).
+
+    The flow's stages run one after the other (the SUMO and vehicle tasks together, as
+    "simulations"); each stage ends with a line the flow or its workers print (a task run
+    "Finished in state", or the flow's own "simulated ...", "computed the damage stage",
+    "assembled ...", "wrote the datasets ...", "report: ..."); a sample belongs to the stage
+    of the next such line after it, samples after the last to "end". Returns stage ->
+    ``seconds`` (sampled time in it), ``pss`` (peak of all processes) and ``by_kind`` (PSS per
+    kind of process at that peak), in the order the stages ran.
+    """
+    ends: list[tuple[float, str]] = []
+    for t, line in lines:
+        m = _TASK_LINE.search(line)
+        stage = None
+        if m:
+            stage = next((st for pre, st in _TASK_STAGES if m.group(1).startswith(pre)), None)
+        else:
+            stage = next((st for pre, st in _FLOW_LINES if pre in line), None)
+        if stage:
+            ends.append((t, stage))
+    out: dict[str, dict] = {}
+    prev_t = None
+    j = 0
+    for t, pss, kinds in timeline or ():
+        while j < len(ends) and ends[j][0] < t:
+            j += 1
+        stage = ends[j][1] if j < len(ends) else "end"
+        st = out.setdefault(stage, {"seconds": 0.0, "pss": -1, "by_kind": {}})
+        if prev_t is not None:
+            st["seconds"] += t - prev_t
+        prev_t = t
+        if pss > st["pss"]:
+            st["pss"], st["by_kind"] = pss, dict(kinds)
+    return out
 
 
 # --- estimate ----------------------------------------------------------------------------------
@@ -609,9 +672,12 @@ def main(argv=None) -> int:
                 try:
                     print(f"  {km:g} km, {w} worker(s){', flow' if args.flow else ''}:",
                           flush=True)
-                    timed = timed_flow if args.flow else timed_run
-                    r = timed(route, strategies, seeds, w,
-                              progress=lambda m: print(m, flush=True))
+                    say = functools.partial(print, flush=True)
+                    if args.flow:
+                        r = timed_flow(route, strategies, seeds, w, progress=say,
+                                       keep_log=out / "logs" / f"{route.name}-{w}w.log")
+                    else:
+                        r = timed_run(route, strategies, seeds, w, progress=say)
                 finally:
                     if saved is None:
                         os.environ.pop("TRACKWEAR_CACHE", None)
@@ -622,7 +688,7 @@ def main(argv=None) -> int:
                      warm_responses=args.warm_responses)
             print(f"    wall {r['wall_s']:.1f} s, peak RSS {_gb(r['peak_rss_b'])} GB, "
                   f"PSS {_gb(r['peak_pss_b'])} GB", flush=True)
-            if "stage_memory_b" in r:
+            if "stage_memory_b" in r and not args.flow:
                 print("    peak PSS per stage, all processes (main process): " + ", ".join(
                     f"{k} {_gb(v['pss'])} ({_gb(v['main_pss'])})"
                     for k, v in r["stage_memory_b"].items()) + " GB", flush=True)
