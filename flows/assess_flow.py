@@ -30,7 +30,7 @@ from prefect.schedules import Cron
 
 from flows.runners import RespawningProcessPoolTaskRunner
 from models.errors import InputError
-from pipeline import assess, memory
+from pipeline import assess, damage, memory
 from pipeline.config import RouteConfig, SumoConfig, load_route
 
 
@@ -143,8 +143,16 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
     flat = [t for bundle in trajectories for t in bundle]
     if len(flat) != len(jobs):
         raise RuntimeError(f"{len(jobs)} runs but {len(flat)} trajectories")
-    return [assess.run_vehicle(config, job["pattern"], strategy, job["trip"], t)
-            for job, t in zip(jobs, flat)]
+    # each run's path loads go to a file of their own, under this task's cache key: the
+    # result (what the flow's process holds and the cache keeps) names the file
+    key = vehicle_key(None, {"input_hashes": input_hashes, "strategy": strategy, "jobs": jobs})
+    store = damage.PathLoadStore()
+    cases = []
+    for i, (job, t) in enumerate(zip(jobs, flat)):
+        case = assess.run_vehicle(config, job["pattern"], strategy, job["trip"], t)
+        case["path_loads"] = store.put(key, i, case["path_loads"])
+        cases.append(case)
+    return cases
 
 
 @task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE,
@@ -187,6 +195,34 @@ def _take(futures: list) -> list:
         out.append(f.result())
         futures[i] = None
     return out
+
+
+def _with_path_loads(bundles: list, calls: list, plan: assess.Plan, t_bundles: list,
+                     rerun) -> list:
+    """The vehicle tasks' results, each with the files of its runs' path loads.
+
+    A cached result names files under ``$TRACKWEAR_CACHE/path_loads``
+    (:class:`pipeline.damage.PathLoadStore`); when that folder was cleared (or pruned) since
+    the result was cached, the task runs again with ``rerun(day type, strategy, jobs,
+    trajectories)`` (a cache refresh), which writes them anew. ``calls`` holds each task's
+    (day type, strategy, jobs) and ``t_bundles`` the traffic tasks' results, a pattern's trips
+    in each, in the order of the plan's patterns.
+    """
+    patterns = list(dict.fromkeys(j["pattern"] for j in plan.traffic_jobs))
+    by_pattern = dict(zip(patterns, t_bundles))
+    redo = {}
+    for i, bundle in enumerate(bundles):
+        if not all(c["path_loads"].available() for c in bundle
+                   if isinstance(c["path_loads"], damage.StoredPathLoads)):
+            day, s, jobs = calls[i]
+            get_run_logger().warning(
+                "simulate %s %s: the cached runs' path loads are gone from %s; simulating "
+                "again", day, s, damage.PathLoadStore().root)
+            redo[i] = rerun(day, s, jobs, [by_pattern[p] for p in
+                                           dict.fromkeys(j["pattern"] for j in jobs)])
+    for i, fut in redo.items():
+        bundles[i] = fut.result()
+    return bundles
 
 
 def _in_flight(submit, limit: int | None):
@@ -298,29 +334,44 @@ def assess_route(route_dir: str, out_dir: str = "out",
         # pavement structures or damage models recomputes no simulation
         t_hashes, v_hashes = plan.stage_hashes["traffic"], plan.stage_hashes["vehicle"]
 
+        damage.PathLoadStore().prune((CACHE_DAYS + 1) * 86400.0)
+        calls: list = []  # (day type, strategy, jobs) of each vehicle task, in order
+
+        def vehicle_call(day, s, jobs, tfs):
+            calls.append((day, s, jobs))
+            return vehicle.submit(plan.config, v_hashes, day, s, len(jobs), jobs, tfs)
+
         def gather(traj_futures, case_futures):
             _progress(traj_futures + case_futures, f"{plan.route}: simulations")
-            return _take(traj_futures), _take(case_futures)
+            t_bundles = _take(traj_futures)
+            return t_bundles, _with_path_loads(
+                _take(case_futures), calls, plan, t_bundles,
+                lambda day, s, jobs, tfs: vehicle.with_options(refresh_cache=True).submit(
+                    plan.config, v_hashes, day, s, len(jobs), jobs, tfs))
 
         trajectories, cases = assess.simulate_all(
             plan, lambda p, jobs: traffic.submit(plan.config.sumo, t_hashes, p,
                                                  [j["trip"] for j in jobs], jobs),
-            lambda day, s, jobs, tfs: vehicle.submit(plan.config, v_hashes, day, s, len(jobs),
-                                                     jobs, tfs),
-            gather, bundled=True)
+            vehicle_call, gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
         memory.trim()  # the futures' pickled results, dropped as the values were taken
         # release: each run's path loads are freed once no damage part needs them; a part's
         # runs are pickled when it is submitted, so no more are submitted than can run
         workers = getattr(FlowRunContext.get().task_runner, "max_workers", None)
-        dmg = assess.damage_all(plan, cases, _in_flight(compute_damage.submit, workers),
-                                _take, release=True)
+        submit = _in_flight(compute_damage.submit, workers)
+        dmg = assess.damage_all(  # a part reads only its runs' tags and path loads
+            plan, cases, lambda kind, p, s, cs: submit(kind, p, s, [
+                {"tag": c["tag"], "path_loads": c["path_loads"]} for c in cs]),
+            _take, release=True)
+        logger.info("computed the damage stage")
         frames = assemble_datasets(plan, trajectories, cases, dmg)
+        logger.info("assembled %d datasets", len(frames))
         # the vehicle runs' frames and the damage parts are in the frames now: free them
         # before writing and reporting
         del trajectories, cases, dmg
         memory.trim()
         write_datasets(out_dir, plan, frames, run_id, started)
+        logger.info("wrote the datasets of run %s to %s", run_id, out_dir)
         _artifacts(plan, frames, run_id)
         del frames  # the report reads the Parquet it was written to
         memory.trim()

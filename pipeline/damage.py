@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["PathLoads", "path_loads"]
+__all__ = ["PathLoadStore", "PathLoads", "StoredPathLoads", "loaded", "path_loads"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,82 @@ class PathLoads:
     def chainage_m(self) -> np.ndarray:
         """Start chainage of every cell [m]."""
         return self.x0_m + self.dx_m * np.arange(self.n_cells)
+
+
+@dataclass(frozen=True)
+class StoredPathLoads:
+    """A vehicle run's :class:`PathLoads` in a file of a :class:`PathLoadStore`
+    (:meth:`PathLoadStore.put`): what a process that only passes the runs on holds instead of
+    the arrays.
+
+    The flow's vehicle tasks return their runs' path loads this way and its damage parts read
+    them (:func:`loaded`): an 18 km run's path loads are 1.4 MB, 0.67 GB for the target case's
+    480 runs, which the flow's process would otherwise hold (and Prefect pickle once more for
+    each damage part it submits). Holds the metadata the damage stage reads without the
+    arrays (:attr:`wheel_names`, :attr:`n_cells`, :meth:`chainage_m`).
+
+    Attributes
+    ----------
+    name : str
+        The ``.npz`` file's path inside the store's folder (relative: the process that reads
+        it finds the folder by its own ``$TRACKWEAR_CACHE``, so a shared cache may be mounted
+        at different paths).
+    x0_m, dx_m : float
+        As :class:`PathLoads`.
+    wheel_names : tuple of str
+    n_cells : int
+    nbytes : int
+        The file's size: a file of another size is not this run's (:meth:`available`).
+    """
+
+    name: str
+    x0_m: float
+    dx_m: float
+    wheel_names: tuple[str, ...]
+    n_cells: int
+    nbytes: int
+
+    def chainage_m(self) -> np.ndarray:
+        """Start chainage of every cell [m]."""
+        return self.x0_m + self.dx_m * np.arange(self.n_cells)
+
+    def path(self, store: PathLoadStore | None = None):
+        """The file, in ``store`` (default: this process's :class:`PathLoadStore`)."""
+        return (store or PathLoadStore()).root / self.name
+
+    def available(self, store: PathLoadStore | None = None) -> bool:
+        """Whether the file is there, complete."""
+        import os
+
+        try:
+            return os.path.getsize(self.path(store)) == self.nbytes
+        except OSError:
+            return False
+
+    def load(self, store: PathLoadStore | None = None) -> PathLoads:
+        """The path loads, read from the file.
+
+        Raises
+        ------
+        FileNotFoundError
+            The file is missing or not this run's (the folder was cleared during the run).
+        """
+        path = self.path(store)
+        if not self.available(store):
+            raise FileNotFoundError(
+                f"path loads of a vehicle run missing or incomplete: {path} (expected "
+                f"{self.nbytes} bytes); was the cache folder ($TRACKWEAR_CACHE) cleared while "
+                f"the run was using it? Run again.")
+        with np.load(path, allow_pickle=False) as z:
+            rows = tuple(int(r) for r in z["speed_row"])
+            return PathLoads(float(z["x0_m"]), float(z["dx_m"]),
+                             tuple(str(n) for n in z["wheel_names"]), z["force_n"],
+                             z["speed_m_s"], z["covered"], rows if rows else None)
+
+
+def loaded(pl: PathLoads | StoredPathLoads) -> PathLoads:
+    """``pl`` itself, or a :class:`StoredPathLoads` read from its file."""
+    return pl.load() if isinstance(pl, StoredPathLoads) else pl
 
 
 def path_loads(wheel_chainage: np.ndarray, tyre_force_dynamic: np.ndarray,
@@ -252,9 +328,18 @@ class Blocks:
     pattern: tuple[str, ...]
     seed: tuple[int, ...]
     axle: tuple[str, ...]
-    wheel_load_n: np.ndarray      # blocks x cells
-    speed_m_s: np.ndarray         # blocks x cells
+    wheel_load_n: np.ndarray      # blocks x cells (the path loads' float32)
+    speed_m_s: np.ndarray         # blocks x cells (float32)
     repetitions: np.ndarray       # horizons x blocks: axle passes within each horizon
+
+    def loads(self, sel) -> np.ndarray:
+        """The wheel loads on the cells ``sel`` [N], float64 (exact: the models compute in
+        float64; the blocks keep the path loads' float32, half the memory of a damage part)."""
+        return self.wheel_load_n[:, sel].astype(np.float64)
+
+    def speeds(self, sel) -> np.ndarray:
+        """The speeds on the cells ``sel`` [m/s], float64."""
+        return self.speed_m_s[:, sel].astype(np.float64)
 
 
 def _axle(wheel: str) -> str:
@@ -287,8 +372,8 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
             loads.append(pl.force_n[w])
             speeds.append(pl.wheel_speed(w))
             reps.append([float(pp.get((pattern, y), 0.0)) / n_trips[pattern] for y in years])
-    return Blocks(tuple(pats), tuple(sds), tuple(axles), np.asarray(loads, dtype=float),
-                  np.asarray(speeds, dtype=float), np.asarray(reps, dtype=float).T)
+    return Blocks(tuple(pats), tuple(sds), tuple(axles), np.asarray(loads, dtype=np.float32),
+                  np.asarray(speeds, dtype=np.float32), np.asarray(reps, dtype=float).T)
 
 
 @dataclass(frozen=True)
@@ -309,9 +394,9 @@ def evaluate(model: str, structure, paper_model, blocks: Blocks, sel: np.ndarray
     from models import route_damage
 
     res = route_damage.location_damage(
-        model, structure, blocks.wheel_load_n[:, sel] * load_factor, blocks.repetitions,
+        model, structure, blocks.loads(sel) * load_factor, blocks.repetitions,
         pressure_pa=vehicle.tyre_pressure_pa, layout=vehicle.tyre_layout,
-        dual_spacing_m=vehicle.dual_spacing_m, speed_m_s=blocks.speed_m_s[:, sel],
+        dual_spacing_m=vehicle.dual_spacing_m, speed_m_s=blocks.speeds(sel),
         wander_sd_m=wander_sd_m, coefficients=paper_model if model == "paper" else None)
     d = res.distresses
     return Evaluated(model, res.headline, {k: v.values for k, v in d.items()},
@@ -335,6 +420,61 @@ PARTS = ("damage", "hotspots", "interventions", "rankings", "sensitivity", "pape
 column chunks (:class:`ColumnChunks`), one per strategy, model and wander."""
 
 
+def cache_root():
+    """trackwear's cache folder: ``$TRACKWEAR_CACHE``, else ``~/.cache/trackwear``."""
+    import os
+    from pathlib import Path
+
+    return Path(os.environ.get("TRACKWEAR_CACHE") or Path.home() / ".cache" / "trackwear")
+
+
+class PathLoadStore:
+    """Vehicle runs' path loads as files under a folder, by the cache key of the simulation
+    that made them.
+
+    Default folder ``$TRACKWEAR_CACHE/path_loads``. A cached simulation's result holds its
+    runs' :class:`StoredPathLoads`, so the files live as long as that cache entry:
+    :meth:`prune` removes those older than the cache's expiry.
+    """
+
+    def __init__(self, root=None):
+        from pathlib import Path
+
+        self.root = Path(root) if root is not None else cache_root() / "path_loads"
+
+    def put(self, key: str, i: int, pl: PathLoads) -> StoredPathLoads:
+        """Write run ``i`` of the simulation with cache key ``key`` (``.npz``, atomically: a
+        crash leaves no partial file); returns its :class:`StoredPathLoads`."""
+        import os
+
+        from pipeline.atomic import atomic_write
+
+        name = f"{key[:2]}/{key}-{i}.npz"
+        with atomic_write(self.root / name, suffix=".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, x0_m=np.float64(pl.x0_m), dx_m=np.float64(pl.dx_m),
+                         wheel_names=np.asarray(pl.wheel_names, dtype=str), force_n=pl.force_n,
+                         speed_m_s=pl.speed_m_s, covered=pl.covered,
+                         speed_row=np.asarray(pl.speed_row or (), dtype=np.int64))
+            nbytes = os.path.getsize(tmp)
+        return StoredPathLoads(name, float(pl.x0_m), float(pl.dx_m), tuple(pl.wheel_names),
+                               pl.n_cells, nbytes)
+
+    def prune(self, max_age_s: float) -> int:
+        """Remove the files not written for ``max_age_s`` seconds; returns how many."""
+        import time
+
+        cutoff, n = time.time() - max_age_s, 0
+        for f in self.root.glob("*/*.npz"):
+            try:
+                if f.stat().st_mtime < cutoff:
+                    f.unlink()
+                    n += 1
+            except OSError:  # removed meanwhile by another run
+                pass
+        return n
+
+
 class FolderStore:
     """Layered responses of the damage tables as ``.npy`` files under a folder.
 
@@ -344,11 +484,9 @@ class FolderStore:
     """
 
     def __init__(self, root=None):
-        import os
         from pathlib import Path
 
-        base = Path(os.environ.get("TRACKWEAR_CACHE") or Path.home() / ".cache" / "trackwear")
-        self.root = Path(root) if root is not None else base / "responses"
+        self.root = Path(root) if root is not None else cache_root() / "responses"
 
     def _path(self, key: str):
         return self.root / key[:2] / f"{key}.npy"
@@ -395,8 +533,8 @@ def _wanders(dmg_cfg) -> list[float]:
 
 
 def _strategy_cases(cases: Sequence[dict], strategy: str) -> list:
-    return [(c["tag"]["pattern"], int(c["tag"]["seed"]), c["path_loads"]) for c in cases
-            if c["tag"]["strategy"] == strategy]
+    return [(c["tag"]["pattern"], int(c["tag"]["seed"]), loaded(c["path_loads"]))
+            for c in cases if c["tag"]["strategy"] == strategy]
 
 
 def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]:
@@ -712,7 +850,6 @@ class _Context:
         route: dict[tuple[str, int], list] = {}
         route_ok: dict[tuple[str, int], bool] = {}
         units: dict[str, str] = {}
-        axle_load = sum(blocks[s].wheel_load_n for s in SIDES)
         reps = blocks[SIDES[0]].repetitions
         hot = ColumnChunks(HOTSPOT_DTYPES)
         for i, seg in enumerate(self.cfg.segments):
@@ -722,6 +859,7 @@ class _Context:
             units[head] = unit_head
             cells = self.cells(i, stride)
             x = self.chain[cells]
+            axle_load = sum(blocks[s].loads(cells) for s in SIDES)
             stats = {}
             for distress in e0.values:
                 vals, side_idx, valid = _worse_path(ev, distress)
@@ -733,7 +871,7 @@ class _Context:
                 h_mean = segment_stats(h_vals[k], x, seg.chainage_start_m, seg.chainage_end_m)
                 route.setdefault((head, y), []).append(h_mean[1])
                 route_ok[(head, y)] = route_ok.get((head, y), True) and ok
-                seg_esal = esal(axle_load[:, cells], reps[k])
+                seg_esal = esal(axle_load, reps[k])
                 if stride == 1:
                     self.esal[(strat, seg.id, y)] = seg_esal
                 if model == "paper":

@@ -341,3 +341,68 @@ def test_path_loads_keep_identical_speed_rows_once_and_read_the_same():
     with pytest.raises(ValueError, match=r"covered has shape \(4, 30\), expected \(2, 30\)"):
         damage.PathLoads(0.0, 1.0, names, pl.force_n, pl.speed_m_s, np.ones((4, cells), bool),
                          (0, 0, 1, 1))
+
+
+def test_stored_path_loads_read_back_the_same_and_give_the_same_damage(tmp_path, monkeypatch):
+    """The flow's vehicle tasks keep each run's path loads in a file (PathLoadStore): they
+    read back bit for bit (shared speed rows or not), the damage stage gives the same frames
+    from the files as from the arrays, and a missing or truncated file is named."""
+    store = damage.PathLoadStore(tmp_path / "pl")
+    cells = 30
+    dist = np.ones((4, cells))
+    force = np.arange(4 * cells, dtype=float).reshape(4, cells) * 1e3 + 5e4
+    speed = np.repeat(np.linspace(5.0, 12.0, cells)[None], 4, axis=0)
+    names = ("a1.left", "a1.right", "a2.left", "a2.right")
+    shared = damage.path_loads_from_sums(dist, force, speed * dist, np.full(4, 6e4), names, 1.0)
+    own = _uniform_case(40, 62e3, peak_at=23)["path_loads"]
+    assert shared.speed_row is not None and own.speed_row is None
+    for i, pl in enumerate((shared, own)):
+        ref = store.put("abcdef", i, pl)
+        assert ref.name == f"ab/abcdef-{i}.npz" and ref.available(store)
+        assert ref.wheel_names == pl.wheel_names and ref.n_cells == pl.n_cells
+        np.testing.assert_array_equal(ref.chainage_m(), pl.chainage_m())
+        back = ref.load(store)
+        assert back.speed_row == pl.speed_row and back.wheel_names == pl.wheel_names
+        assert (back.x0_m, back.dx_m) == (pl.x0_m, pl.dx_m)
+        for f in ("force_n", "speed_m_s", "covered"):
+            a, b = getattr(back, f), getattr(pl, f)
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+    assert not list((tmp_path / "pl").rglob(".*"))  # no temporary file left
+
+    plan = _real_plan(40, compare=0.25)
+    case = _uniform_case(40, 62e3, peak_at=23)
+    want = damage.route_damage(plan, [case])
+    monkeypatch.setenv("TRACKWEAR_CACHE", str(tmp_path))  # the stage reads $TRACKWEAR_CACHE's
+    store = damage.PathLoadStore()
+    ref = store.put("0123", 0, case["path_loads"])
+    got = damage.route_damage(plan, [dict(case, path_loads=ref)])
+    assert set(got) == set(want)
+    for name in want:
+        pd.testing.assert_frame_equal(got[name], want[name], check_exact=True)
+
+    path = ref.path(store)
+    path.write_bytes(path.read_bytes()[:-10])
+    assert not ref.available(store)
+    with pytest.raises(FileNotFoundError, match=r"0123-0\.npz .*TRACKWEAR_CACHE"):
+        ref.load(store)
+    path.unlink()
+    assert not ref.available(store)
+
+
+def test_path_load_store_defaults_to_the_cache_folder_and_prunes_old_files(tmp_path,
+                                                                         monkeypatch):
+    import os
+    import time
+
+    monkeypatch.setenv("TRACKWEAR_CACHE", str(tmp_path / "cache"))
+    store = damage.PathLoadStore()
+    assert store.root == tmp_path / "cache" / "path_loads"
+    pl = _uniform_case(10, 60e3)["path_loads"]
+    old, new = store.put("aa11", 0, pl), store.put("bb22", 0, pl)
+    assert old.available() and new.available()  # the default store is the same folder
+    t = time.time() - 10 * 86400
+    os.utime(old.path(), (t, t))
+    assert store.prune(5 * 86400) == 1
+    assert not old.available() and new.available()
+    assert damage.PathLoadStore(tmp_path / "none").prune(0) == 0  # no folder: nothing to do

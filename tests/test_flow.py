@@ -326,6 +326,11 @@ def test_sumo_task_retries_a_crash_but_not_bad_input():
 
 def _task_runs_by_name(flow_run_name: str) -> dict[str, str]:
     """State name of each task run of the latest flow run called ``flow_run_name``."""
+    return dict(_task_runs(flow_run_name))
+
+
+def _task_runs(flow_run_name: str) -> list[tuple[str, str]]:
+    """(name, state name) of every task run of the latest flow run called ``flow_run_name``."""
     import asyncio
 
     from prefect.client.orchestration import get_client
@@ -346,7 +351,7 @@ def _task_runs_by_name(flow_run_name: str) -> dict[str, str]:
             return await client.read_task_runs(task_run_filter=TaskRunFilter(
                 flow_run_id=TaskRunFilterFlowRunId(any_=[runs[0].id])))
 
-    return {tr.name: (tr.state.name if tr.state else "?") for tr in asyncio.run(read())}
+    return [(tr.name, tr.state.name if tr.state else "?") for tr in asyncio.run(read())]
 
 
 def _task_states(flow_run_name: str) -> dict[str, list[str]]:
@@ -391,6 +396,34 @@ def test_pavement_change_reruns_no_simulation(process_run, route, tmp_path, pref
              for d in (d_p, d_c)]
     assert len(mepdg[0]) == len(mepdg[1]) > 0
     assert not np.allclose(mepdg[0].value, mepdg[1].value)
+
+
+def test_cleared_path_load_files_are_simulated_again(process_run, route, tmp_path,
+                                                    prefect_server, monkeypatch):
+    """A cached vehicle task's result names its runs' path-load files under
+    ``$TRACKWEAR_CACHE/path_loads``; with that folder emptied since (here: another, empty
+    one), the run simulates those runs again (a cache refresh, which writes the files anew)
+    instead of failing, and its data equal the cached run's."""
+    from flows import assess_flow
+
+    monkeypatch.setenv("TRACKWEAR_CACHE", str(tmp_path / "cache"))
+    cleared = tmp_path / "cleared"
+    shutil.copytree(route, cleared)  # its own flow-run name; same contents, same cache keys
+    run_c = assess_flow.run(cleared, tmp_path / "out", strategies=STRATS, seeds=1,
+                            runner="process", run_id="cleared-run", report=False)
+    states: dict[str, list[str]] = {}
+    for name, st in _task_runs(f"assess {cleared}"):
+        states.setdefault(name.split(" ")[0], []).append(st)
+    assert sorted(states["traffic"]) == ["Cached"] * 2, states
+    assert sorted(states["simulate"]) == ["Cached"] * 4 + ["Completed"] * 4, states
+    files = list((tmp_path / "cache" / "path_loads").rglob("*.npz"))
+    assert len(files) == 4  # 2 patterns x 1 trip x 2 strategies
+    out_p, run_p = process_run
+    for name in NAMES[:-1]:
+        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
+        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_c).drop(
+            columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
 def test_new_strategy_runs_only_its_own_simulations(process_run, route, tmp_path,
