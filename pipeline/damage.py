@@ -376,6 +376,23 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
                   np.asarray(speeds, dtype=np.float32), np.asarray(reps, dtype=float).T)
 
 
+def blocks_of_seeds(blocks: Blocks, seeds: Sequence[int], pattern_passes: pd.DataFrame) -> Blocks:
+    """The blocks of the sample trips ``seeds`` only, each trip carrying all of its pattern's
+    passes: what :func:`blocks_for` gives with ``seeds``, taken from the blocks of every trip
+    (so the path loads need not be kept for it), the same numbers."""
+    years = sorted(pattern_passes["horizon_years"].unique())
+    pp = pattern_passes.set_index(["pattern", "horizon_years"])["passes"]
+    keep = [i for i, s in enumerate(blocks.seed) if s in seeds]
+    n_trips: dict[str, int] = {}
+    for pattern, _ in dict.fromkeys((blocks.pattern[i], blocks.seed[i]) for i in keep):
+        n_trips[pattern] = n_trips.get(pattern, 0) + 1
+    reps = [[float(pp.get((blocks.pattern[i], y), 0.0)) / n_trips[blocks.pattern[i]]
+             for y in years] for i in keep]
+    return Blocks(tuple(blocks.pattern[i] for i in keep), tuple(blocks.seed[i] for i in keep),
+                  tuple(blocks.axle[i] for i in keep), blocks.wheel_load_n[keep],
+                  blocks.speed_m_s[keep], np.asarray(reps, dtype=float).T)
+
+
 @dataclass(frozen=True)
 class Evaluated:
     """One model on one wheel path and segment: yearly values per distress over its cells."""
@@ -547,12 +564,13 @@ def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, lis
     out: dict[str, list] = {k: [] for k in PARTS}
     sc = _strategy_cases(cases, strategy)
     blocks = {side: blocks_for(sc, side, plan.pattern_passes) for side in SIDES}
+    seeds = sorted({seed for _, seed, _ in sc})
+    del sc  # the blocks hold the loads now: the path loads read from files are freed
     for model in dmg_cfg.models:
         ctx.model_rows(out, strategy, model, wander, blocks)
-    seeds = sorted({seed for _, seed, _ in sc})
     if len(seeds) > 1:
         for seed in seeds:
-            one = {side: blocks_for(sc, side, plan.pattern_passes, seeds=[seed])
+            one = {side: blocks_of_seeds(blocks[side], [seed], plan.pattern_passes)
                    for side in SIDES}
             out["rankings"] += ctx.route_values(strategy, dmg_cfg.headline, wander, one,
                                                 seed=seed, stride=COARSE_STRIDE)

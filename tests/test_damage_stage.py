@@ -406,3 +406,30 @@ def test_path_load_store_defaults_to_the_cache_folder_and_prunes_old_files(tmp_p
     assert store.prune(5 * 86400) == 1
     assert not old.available() and new.available()
     assert damage.PathLoadStore(tmp_path / "none").prune(0) == 0  # no folder: nothing to do
+
+
+def test_blocks_of_seeds_are_blocks_for_those_seeds():
+    """The per-trip ranking takes its blocks from the all-trips blocks (the path loads are
+    freed by then): the same blocks as built from the runs for those trips."""
+    rng = np.random.default_rng(5)
+    names = ("car1.axle1.left", "car1.axle1.right", "car1.axle2.left", "car1.axle2.right")
+    sc = []
+    for pattern, seeds in (("p", (0, 1, 2)), ("q", (0, 2))):
+        for seed in seeds:
+            f = rng.normal(6e4, 5e3, (4, 12)).astype(np.float32)
+            v = rng.uniform(1, 15, (4, 12)).astype(np.float32)
+            sc.append((pattern, seed, damage.PathLoads(0.0, 1.0, names, f, v,
+                                                       np.ones((4, 12), bool))))
+    passes = pd.DataFrame({"pattern": ["p", "p", "q", "q"], "horizon_years": [1, 10, 1, 10],
+                           "passes": [3e4, 3e5, 1e4, 1.3e5]})
+    for side in ("left", "right"):
+        full = damage.blocks_for(sc, side, passes)
+        assert full.wheel_load_n.dtype == np.float32 and full.wheel_load_n.shape == (10, 12)
+        for seeds in ([0], [1], [2], [0, 2]):
+            want = damage.blocks_for(sc, side, passes, seeds=seeds)
+            got = damage.blocks_of_seeds(full, seeds, passes)
+            assert (got.pattern, got.seed, got.axle) == (want.pattern, want.seed, want.axle)
+            for f in ("wheel_load_n", "speed_m_s", "repetitions"):
+                np.testing.assert_array_equal(getattr(got, f), getattr(want, f))
+        one = damage.blocks_of_seeds(full, [1], passes)
+        assert set(one.pattern) == {"p"} and one.repetitions[1, 0] == 3e5  # all p's passes
