@@ -22,7 +22,8 @@ own share, to show which stage sets the peak and which process holds it.
 its process-pool task runner and the temporary Prefect server a run without
 ``PREFECT_API_URL`` starts), with a fresh Prefect home, so no simulation is cached. Its wall time and the peak
 memory of its process tree are kept, with the PSS of each kind of process at the peak (flow,
-server, workers, SUMO); the flow's stage times are not seen from outside it. The flow differs
+server, workers, SUMO), and per stage (simulations, damage, assemble, write, report: each ends
+with a line of the flow's log, timed as it arrives; :func:`flow_stage_peaks`). The flow differs
 from the plain stages in what it holds: Prefect pickles each submitted task's arguments at
 submission, its task runner keeps its workers (and their heaps) for the whole run, its server
 is a process of its own, and it runs a pattern's SUMO trips in one task.

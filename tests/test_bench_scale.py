@@ -65,3 +65,35 @@ def test_validate_smoke_run(route):
                          capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "stops served" in out.stdout and ": OK" in out.stdout
+
+
+def test_flow_stage_peaks_attributes_each_sample_to_the_stage_that_ends_next():
+    import importlib.util
+
+    repo = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("bench_scale", repo / "bench" / "scale.py")
+    scale = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(scale)
+    lines = [(10.0, "12:00:10.000 | INFO    | Task run 'traffic weekday.am trips [0]' - "
+                    "Finished in state Completed()"),
+             (20.0, "12:00:20.000 | INFO    | Task run 'simulate weekday passive (3 trips)' - "
+                    "Finished in state Completed()"),
+             (21.0, "INFO prefect.flow_runs: simulated 3 trips and 3 vehicle runs"),
+             (30.0, "12:00:30.000 | INFO    | Task run 'damage guided passive' - Finished in "
+                    "state Completed()"),
+             (31.0, "INFO prefect.flow_runs: computed the damage stage"),
+             (32.0, "INFO prefect.flow_runs: assembled 9 datasets"),
+             (33.0, "INFO prefect.flow_runs: wrote the datasets of run r to out"),
+             (36.0, "INFO prefect.flow_runs: report: out/reports/x.pdf"),
+             (36.5, "INFO prefect: Stopping temporary server")]
+    timeline = [(t, pss, {"flow": pss // 2, "workers": pss - pss // 2}) for t, pss in
+                ((5.0, 100), (15.0, 300), (20.5, 250), (25.0, 500), (31.5, 400),
+                 (32.5, 450), (34.0, 420), (37.0, 90))]
+    got = scale.flow_stage_peaks(lines, timeline)
+    assert list(got) == ["simulations", "damage", "assemble", "write", "report", "end"]
+    assert {k: v["pss"] for k, v in got.items()} == {
+        "simulations": 300, "damage": 500, "assemble": 400, "write": 450, "report": 420,
+        "end": 90}
+    assert got["damage"]["by_kind"] == {"flow": 250, "workers": 250}
+    assert got["simulations"]["seconds"] == 15.5  # samples at 5, 15, 20.5: 0 + 10 + 5.5
+    assert scale.flow_stage_peaks(lines, []) == {}
