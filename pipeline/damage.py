@@ -355,13 +355,8 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
     (each trip is an equally likely realisation of the pattern); ``seeds`` keeps only those
     trips, each then carrying all of its pattern's passes.
     """
-    years = sorted(pattern_passes["horizon_years"].unique())
-    pp = pattern_passes.set_index(["pattern", "horizon_years"])["passes"]
     chosen = [c for c in cases if seeds is None or c[1] in seeds]
-    n_trips: dict[str, int] = {}
-    for pattern, _, _ in chosen:
-        n_trips[pattern] = n_trips.get(pattern, 0) + 1
-    pats, sds, axles, loads, speeds, reps = [], [], [], [], [], []
+    pats, sds, axles, loads, speeds = [], [], [], [], []
     for pattern, seed, pl in chosen:
         for w, name in enumerate(pl.wheel_names):
             if not name.endswith("." + side):
@@ -371,26 +366,34 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
             axles.append(_axle(name))
             loads.append(pl.force_n[w])
             speeds.append(pl.wheel_speed(w))
-            reps.append([float(pp.get((pattern, y), 0.0)) / n_trips[pattern] for y in years])
     return Blocks(tuple(pats), tuple(sds), tuple(axles), np.asarray(loads, dtype=np.float32),
-                  np.asarray(speeds, dtype=np.float32), np.asarray(reps, dtype=float).T)
+                  np.asarray(speeds, dtype=np.float32),
+                  _repetitions([c[0] for c in chosen], pats, pattern_passes))
+
+
+def _repetitions(trip_patterns: Sequence[str], block_patterns: Sequence[str],
+                 pattern_passes: pd.DataFrame) -> np.ndarray:
+    """Horizons x blocks: each block's axle passes within each horizon, its pattern's passes
+    split evenly over that pattern's trips (``trip_patterns``: each trip's pattern)."""
+    years = sorted(pattern_passes["horizon_years"].unique())
+    pp = pattern_passes.set_index(["pattern", "horizon_years"])["passes"]
+    n_trips: dict[str, int] = {}
+    for pattern in trip_patterns:
+        n_trips[pattern] = n_trips.get(pattern, 0) + 1
+    return np.asarray([[float(pp.get((p, y), 0.0)) / n_trips[p] for y in years]
+                       for p in block_patterns], dtype=float).T
 
 
 def blocks_of_seeds(blocks: Blocks, seeds: Sequence[int], pattern_passes: pd.DataFrame) -> Blocks:
     """The blocks of the sample trips ``seeds`` only, each trip carrying all of its pattern's
     passes: what :func:`blocks_for` gives with ``seeds``, taken from the blocks of every trip
     (so the path loads need not be kept for it), the same numbers."""
-    years = sorted(pattern_passes["horizon_years"].unique())
-    pp = pattern_passes.set_index(["pattern", "horizon_years"])["passes"]
     keep = [i for i, s in enumerate(blocks.seed) if s in seeds]
-    n_trips: dict[str, int] = {}
-    for pattern, _ in dict.fromkeys((blocks.pattern[i], blocks.seed[i]) for i in keep):
-        n_trips[pattern] = n_trips.get(pattern, 0) + 1
-    reps = [[float(pp.get((blocks.pattern[i], y), 0.0)) / n_trips[blocks.pattern[i]]
-             for y in years] for i in keep]
-    return Blocks(tuple(blocks.pattern[i] for i in keep), tuple(blocks.seed[i] for i in keep),
-                  tuple(blocks.axle[i] for i in keep), blocks.wheel_load_n[keep],
-                  blocks.speed_m_s[keep], np.asarray(reps, dtype=float).T)
+    trips = dict.fromkeys((blocks.pattern[i], blocks.seed[i]) for i in keep)
+    pats = tuple(blocks.pattern[i] for i in keep)
+    return Blocks(pats, tuple(blocks.seed[i] for i in keep), tuple(blocks.axle[i] for i in keep),
+                  blocks.wheel_load_n[keep], blocks.speed_m_s[keep],
+                  _repetitions([p for p, _ in trips], pats, pattern_passes))
 
 
 @dataclass(frozen=True)
