@@ -331,15 +331,20 @@ class Blocks:
     wheel_load_n: np.ndarray      # blocks x cells (the path loads' float32)
     speed_m_s: np.ndarray         # blocks x cells (float32)
     repetitions: np.ndarray       # horizons x blocks: axle passes within each horizon
+    rows: np.ndarray | None = None  # these blocks' rows of the arrays (shared); None: all
 
     def loads(self, sel) -> np.ndarray:
-        """The wheel loads on the cells ``sel`` [N], float64 (exact: the models compute in
-        float64; the blocks keep the path loads' float32, half the memory of a damage part)."""
-        return self.wheel_load_n[:, sel].astype(np.float64)
+        """The wheel loads on the cells ``sel`` (indices) [N], float64 (exact: the models
+        compute in float64; the blocks keep the path loads' float32, half the memory of a
+        damage part)."""
+        return self._take(self.wheel_load_n, sel).astype(np.float64)
 
     def speeds(self, sel) -> np.ndarray:
-        """The speeds on the cells ``sel`` [m/s], float64."""
-        return self.speed_m_s[:, sel].astype(np.float64)
+        """The speeds on the cells ``sel`` (indices) [m/s], float64."""
+        return self._take(self.speed_m_s, sel).astype(np.float64)
+
+    def _take(self, a: np.ndarray, sel) -> np.ndarray:
+        return a[:, sel] if self.rows is None else a[np.ix_(self.rows, np.asarray(sel))]
 
 
 def _axle(wheel: str) -> str:
@@ -391,9 +396,11 @@ def blocks_of_seeds(blocks: Blocks, seeds: Sequence[int], pattern_passes: pd.Dat
     keep = [i for i, s in enumerate(blocks.seed) if s in seeds]
     trips = dict.fromkeys((blocks.pattern[i], blocks.seed[i]) for i in keep)
     pats = tuple(blocks.pattern[i] for i in keep)
+    # the same arrays, these rows: a damage part's peak was this copy (18 km, 60 runs: 69 MB)
+    rows = np.asarray(keep, dtype=np.intp) if blocks.rows is None else blocks.rows[keep]
     return Blocks(pats, tuple(blocks.seed[i] for i in keep), tuple(blocks.axle[i] for i in keep),
-                  blocks.wheel_load_n[keep], blocks.speed_m_s[keep],
-                  _repetitions([p for p, _ in trips], pats, pattern_passes))
+                  blocks.wheel_load_n, blocks.speed_m_s,
+                  _repetitions([p for p, _ in trips], pats, pattern_passes), rows)
 
 
 @dataclass(frozen=True)
@@ -552,9 +559,49 @@ def _wanders(dmg_cfg) -> list[float]:
     return w
 
 
-def _strategy_cases(cases: Sequence[dict], strategy: str) -> list:
-    return [(c["tag"]["pattern"], int(c["tag"]["seed"]), loaded(c["path_loads"]))
+def strategy_blocks(cases: Sequence[dict], strategy: str,
+                    pattern_passes: pd.DataFrame) -> dict[str, Blocks]:
+    """Both wheel paths' load blocks of one strategy's vehicle runs (in the order of
+    ``cases``), the runs' path loads read one at a time.
+
+    The same blocks as :func:`blocks_for` gives for those runs, filled run by run into arrays
+    sized from the runs' wheel names, so a damage part holds the blocks and one run's path
+    loads instead of the blocks and every run's (18 km, 60 runs: 85 MB less). The block order
+    is the loading sequence of order-dependent models (strain hardening), so it is kept.
+    """
+    runs = [(c["tag"]["pattern"], int(c["tag"]["seed"]), c["path_loads"])
             for c in cases if c["tag"]["strategy"] == strategy]
+    if not runs:
+        raise ValueError(f"no vehicle runs of strategy {strategy!r}")
+    n_cells = {pl.n_cells if isinstance(pl, StoredPathLoads) else np.shape(pl.force_n)[1]
+               for _, _, pl in runs}
+    if len(n_cells) != 1:
+        raise ValueError(f"strategy {strategy!r}: the runs' path loads have different cell "
+                         f"counts {sorted(n_cells)}")
+    n = n_cells.pop()
+    rows = {side: [(k, w) for k, (_, _, pl) in enumerate(runs)
+                   for w, name in enumerate(pl.wheel_names) if name.endswith("." + side)]
+            for side in SIDES}
+    loads = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
+    speeds = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
+    at = {side: 0 for side in SIDES}
+    for _, _, stored in runs:
+        pl = loaded(stored)
+        for side in SIDES:
+            for w, name in enumerate(pl.wheel_names):
+                if name.endswith("." + side):
+                    loads[side][at[side]] = pl.force_n[w]
+                    speeds[side][at[side]] = pl.wheel_speed(w)
+                    at[side] += 1
+        del pl
+    out = {}
+    for side, r in rows.items():
+        pats = tuple(runs[k][0] for k, _ in r)
+        out[side] = Blocks(pats, tuple(runs[k][1] for k, _ in r),
+                           tuple(_axle(runs[k][2].wheel_names[w]) for k, w in r),
+                           loads[side], speeds[side],
+                           _repetitions([p for p, _, _ in runs], pats, pattern_passes))
+    return out
 
 
 def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]:
@@ -565,10 +612,8 @@ def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, lis
     dmg_cfg = plan.config.damage
     wander = _wanders(dmg_cfg)[0]
     out: dict[str, list] = {k: [] for k in PARTS}
-    sc = _strategy_cases(cases, strategy)
-    blocks = {side: blocks_for(sc, side, plan.pattern_passes) for side in SIDES}
-    seeds = sorted({seed for _, seed, _ in sc})
-    del sc  # the blocks hold the loads now: the path loads read from files are freed
+    blocks = strategy_blocks(cases, strategy, plan.pattern_passes)
+    seeds = sorted(set(blocks[SIDES[0]].seed))
     for model in dmg_cfg.models:
         ctx.model_rows(out, strategy, model, wander, blocks)
     if len(seeds) > 1:
@@ -596,8 +641,7 @@ def wander_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]
     wanders = _wanders(dmg_cfg)
     if len(wanders) < 2:
         return out
-    sc = _strategy_cases(cases, strategy)
-    blocks = {side: blocks_for(sc, side, plan.pattern_passes) for side in SIDES}
+    blocks = strategy_blocks(cases, strategy, plan.pattern_passes)
     ctx.model_rows(out, strategy, dmg_cfg.headline, wanders[1], blocks, stride=COARSE_STRIDE)
     return out
 

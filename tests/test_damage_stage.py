@@ -4,6 +4,7 @@ intervention years."""
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 import pandas as pd
@@ -425,11 +426,64 @@ def test_blocks_of_seeds_are_blocks_for_those_seeds():
     for side in ("left", "right"):
         full = damage.blocks_for(sc, side, passes)
         assert full.wheel_load_n.dtype == np.float32 and full.wheel_load_n.shape == (10, 12)
+        cells = [np.arange(12), np.array([3, 4, 5, 9]), np.arange(0, 12, 5)]
         for seeds in ([0], [1], [2], [0, 2]):
             want = damage.blocks_for(sc, side, passes, seeds=seeds)
             got = damage.blocks_of_seeds(full, seeds, passes)
             assert (got.pattern, got.seed, got.axle) == (want.pattern, want.seed, want.axle)
-            for f in ("wheel_load_n", "speed_m_s", "repetitions"):
-                np.testing.assert_array_equal(getattr(got, f), getattr(want, f))
+            np.testing.assert_array_equal(got.repetitions, want.repetitions)
+            for sel in cells:
+                np.testing.assert_array_equal(got.loads(sel), want.loads(sel))
+                np.testing.assert_array_equal(got.speeds(sel), want.speeds(sel))
+                assert got.loads(sel).dtype == np.float64
+            # no copy of the loads: the all-trips arrays and these blocks' rows of them
+            assert got.wheel_load_n is full.wheel_load_n and got.speed_m_s is full.speed_m_s
+            twice = damage.blocks_of_seeds(got, seeds[:1], passes)  # a subset of a subset
+            np.testing.assert_array_equal(
+                twice.loads(cells[1]), damage.blocks_for(sc, side, passes, seeds[:1]).loads(cells[1]))
         one = damage.blocks_of_seeds(full, [1], passes)
         assert set(one.pattern) == {"p"} and one.repetitions[1, 0] == 3e5  # all p's passes
+
+
+def test_strategy_blocks_read_the_runs_one_at_a_time_into_the_same_blocks(tmp_path,
+                                                                         monkeypatch):
+    """A damage part builds both wheel paths' blocks run by run from the path-load files: the
+    blocks :func:`blocks_for` builds from the runs held together, and at most one run's path
+    loads read at a time."""
+    rng = np.random.default_rng(8)
+    names = ("car1.axle1.left", "car1.axle1.right", "car1.axle2.left", "car1.axle2.right")
+    monkeypatch.setenv("TRACKWEAR_CACHE", str(tmp_path))  # the stage reads $TRACKWEAR_CACHE's
+    store = damage.PathLoadStore()
+    sc, cases = [], []
+    for i, (pattern, seed, strategy) in enumerate([("p", 0, "a"), ("p", 1, "a"), ("q", 0, "a"),
+                                                   ("p", 0, "b"), ("q", 1, "a")]):
+        f = rng.normal(6e4, 5e3, (4, 9)).astype(np.float32)
+        v = rng.uniform(1, 15, (2, 9)).astype(np.float32)
+        pl = damage.PathLoads(0.0, 1.0, names, f, v, np.ones((2, 9), bool), (0, 0, 1, 1))
+        if strategy == "a":
+            sc.append((pattern, seed, pl))
+        cases.append({"tag": {"pattern": pattern, "strategy": strategy, "seed": seed},
+                      "path_loads": store.put("k" * 8, i, pl)})
+    passes = pd.DataFrame({"pattern": ["p", "q"], "horizon_years": [1, 1], "passes": [4e4, 1e4]})
+    live, most = [0], [0]
+    real = damage.StoredPathLoads.load
+
+    def counting(self, store=None):
+        live[0] += 1
+        most[0] = max(most[0], live[0])
+        out = real(self, store)
+        weakref.finalize(out, lambda: live.__setitem__(0, live[0] - 1))
+        return out
+
+    monkeypatch.setattr(damage.StoredPathLoads, "load", counting)
+    got = damage.strategy_blocks(cases, "a", passes)
+    assert most[0] == 1 and live[0] == 0
+    for side in ("left", "right"):
+        want = damage.blocks_for(sc, side, passes)
+        g = got[side]
+        assert (g.pattern, g.seed, g.axle) == (want.pattern, want.seed, want.axle)
+        for f in ("wheel_load_n", "speed_m_s", "repetitions"):
+            np.testing.assert_array_equal(getattr(g, f), getattr(want, f))
+        assert g.wheel_load_n.dtype == np.float32
+    with pytest.raises(ValueError, match="no vehicle runs of strategy 'c'"):
+        damage.strategy_blocks(cases, "c", passes)
