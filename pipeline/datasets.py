@@ -39,16 +39,39 @@ def check_name(kind: str, value: str) -> str:
     return value
 
 
-def to_table(name: str, frame: pd.DataFrame) -> pa.Table:
-    """Convert ``frame`` to the dataset's explicit schema; missing or extra columns are errors."""
-    sch = schemas.schema(name)
-    want = [f.name for f in sch]
+def _columns(name: str, frame: pd.DataFrame) -> list[str]:
+    """The dataset's columns, in order; missing or extra columns in ``frame`` are errors."""
+    want = [f.name for f in schemas.schema(name)]
     missing = [c for c in want if c not in frame.columns]
     extra = [c for c in frame.columns if c not in want]
     if missing or extra:
         raise ValueError(f"dataset {name!r}: columns do not match its schema; missing {missing}, "
                          f"unexpected {extra}; required {want}")
-    return pa.Table.from_pandas(frame[want], schema=sch, preserve_index=False)
+    return want
+
+
+def to_table(name: str, frame: pd.DataFrame) -> pa.Table:
+    """Convert ``frame`` to the dataset's explicit schema; missing or extra columns are errors."""
+    return pa.Table.from_pandas(frame[_columns(name, frame)], schema=schemas.schema(name),
+                                preserve_index=False)
+
+
+ROW_GROUP_ROWS = 262_144
+"""A frame longer than this is converted to Arrow and written this many rows at a time (one
+Parquet row group each): an 18 km route's ``hotspots`` (1.7 M rows) then never exist as a
+whole Arrow table beside the frame."""
+
+
+def _write_parquet(name: str, frame: pd.DataFrame, path: Path) -> None:
+    if len(frame) <= ROW_GROUP_ROWS:
+        pq.write_table(to_table(name, frame), path)
+        return
+    sch = schemas.schema(name)
+    cols = _columns(name, frame)
+    with pq.ParquetWriter(path, sch) as writer:
+        for start in range(0, len(frame), ROW_GROUP_ROWS):
+            part = frame.iloc[start:start + ROW_GROUP_ROWS]
+            writer.write_table(pa.Table.from_pandas(part[cols], schema=sch, preserve_index=False))
 
 
 def partition_dir(out_dir: Path, name: str, route: str, run_id: str) -> Path:
@@ -70,12 +93,23 @@ def write_run(out_dir, route: str, run_id: str, frames: Mapping[str, pd.DataFram
     out_dir = Path(out_dir)
     check_name("route", route)
     check_name("run_id", run_id)
-    tables = {name: to_table(name, df) for name, df in frames.items()}  # validate all first
-    with contextlib.ExitStack() as stack:  # all written before any is moved into place
-        for name, table in tables.items():
-            tmp = stack.enter_context(atomic_dir(partition_dir(out_dir, name, route, run_id)))
-            pq.write_table(table, tmp / "part-0.parquet")
-    return [partition_dir(out_dir, name, route, run_id) for name in tables]
+    for name, df in frames.items():  # every frame's columns checked before anything is written
+        _columns(name, df)
+    dirs = [partition_dir(out_dir, name, route, run_id) for name in frames]
+    made = {p for d in dirs for p in (d.parent, *d.parent.parents) if not p.exists()}
+    try:
+        # one table at a time, all written before any is moved into place; a frame whose
+        # values do not convert to its schema fails here and nothing is placed
+        with contextlib.ExitStack() as stack:
+            for (name, df), d in zip(frames.items(), dirs):
+                tmp = stack.enter_context(atomic_dir(d))
+                _write_parquet(name, df, tmp / "part-0.parquet")
+    except BaseException:
+        for p in sorted(made, key=lambda p: len(p.parts), reverse=True):  # folders made here
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        raise
+    return dirs
 
 
 def read(out_dir, name: str, route: str | None = None, run_id: str | None = None,

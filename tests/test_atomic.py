@@ -96,3 +96,58 @@ def test_datasets_write_run_places_all_partitions_or_none(tmp_path, monkeypatch)
     placed = datasets.write_run(tmp_path, "demo", "r1", frames)
     assert all((p / "part-0.parquet").is_file() for p in placed)
     assert list(tmp_path.rglob(".*")) == []  # no temporary or moved-aside folder
+
+
+def _hotspots(n: int):
+    import numpy as np
+    import pandas as pd
+
+    return pd.DataFrame({
+        "strategy": np.where(np.arange(n) % 2, "passive", "sh"), "damage_model": "layered",
+        "distress": "total_rut", "horizon_years": np.full(n, 10, dtype=np.int32),
+        "wander_sd_m": 0.0, "wheel_path": "left", "segment_id": "S1",
+        "chainage_m": np.arange(n) * 0.5, "value": np.linspace(0.0, 9.0, n), "unit": "mm",
+        "valid": np.arange(n) % 3 > 0})
+
+
+def test_long_frames_are_written_in_row_groups_and_read_back_whole(tmp_path, monkeypatch):
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    from pipeline import datasets
+
+    monkeypatch.setattr(datasets, "ROW_GROUP_ROWS", 4)
+    frame = _hotspots(10)
+    (part,) = datasets.write_run(tmp_path, "demo", "r1", {"hotspots": frame})
+    meta = pq.ParquetFile(part / "part-0.parquet").metadata
+    assert (meta.num_row_groups, meta.num_rows) == (3, 10)  # 4 + 4 + 2 rows
+    back = datasets.read(tmp_path, "hotspots", route="demo", run_id="r1")
+    pd.testing.assert_frame_equal(back.drop(columns=["route", "run_id"]), frame)
+    assert pq.read_schema(part / "part-0.parquet").equals(
+        datasets.schemas.schema("hotspots"), check_metadata=False)
+
+
+def test_a_value_that_does_not_convert_in_a_later_row_group_leaves_nothing(tmp_path,
+                                                                          monkeypatch):
+    from pipeline import datasets
+
+    monkeypatch.setattr(datasets, "ROW_GROUP_ROWS", 4)
+    bad = _hotspots(10).astype({"value": object})
+    bad.loc[9, "value"] = "nine"  # in the third row group
+    out = tmp_path / "out"
+    with pytest.raises((TypeError, ValueError)):
+        datasets.write_run(out, "demo", "r1", {"comfort": _empty("comfort"), "hotspots": bad})
+    assert not out.exists()  # no partition, no temporary, no folder made for them
+    (out / "datasets").mkdir(parents=True)
+    with pytest.raises((TypeError, ValueError)):
+        datasets.write_run(out, "demo", "r1", {"comfort": _empty("comfort"), "hotspots": bad})
+    assert list(out.rglob("*")) == [out / "datasets"]  # what was there stays
+
+
+def _empty(name):
+    import pandas as pd
+
+    from pipeline import schemas
+
+    return pd.DataFrame({f.name: pd.Series([], dtype=f.type.to_pandas_dtype())
+                         for f in schemas.schema(name)})
