@@ -399,7 +399,10 @@ def _ensure_api() -> None:
     """
     from prefect.settings import PREFECT_API_URL
 
-    if PREFECT_API_URL.value() or os.environ.get("PREFECT_API_URL"):
+    if os.environ.get("PREFECT_API_URL"):
+        _global_settings_from_environment()
+        return
+    if PREFECT_API_URL.value():
         return
     # no telemetry: a nightly run may have no network, and a failed report is an ERROR line
     os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
@@ -411,6 +414,23 @@ def _ensure_api() -> None:
     # machine takes 25-40 s, and a nightly run must not fail for that
     server.start(timeout=max(STARTUP_TIMEOUT_S, PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()))
     os.environ["PREFECT_API_URL"] = server.api_url
+    _global_settings_from_environment()
+
+
+def _global_settings_from_environment() -> None:
+    """Rebuild Prefect's global settings from the environment, when they lack its API URL.
+
+    Prefect reads its settings once, at import. A URL exported later is in the environment but
+    not in the global settings, which a thread without the flow's settings context reads; if
+    Prefect's events worker is first used from such a thread it finds no API and starts a
+    temporary server of its own (``prefect.events.worker.EventsWorker.instance``), which can
+    outlive its process. The test sessions, which export their shared server's URL after
+    import, left such a server behind in about 1 run of 3.
+    """
+    from prefect import context
+
+    if context.GLOBAL_SETTINGS_CONTEXT.settings.api.url != os.environ.get("PREFECT_API_URL"):
+        context.refresh_global_settings_context()
 
 
 def run(route_dir, out_dir="out", strategies=assess.STRATEGIES, years=None, seeds=None,

@@ -89,8 +89,12 @@ def prefect_server(tmp_path_factory):
                                              "PREFECT_SERVER_ANALYTICS_ENABLED")}
     os.environ.update(PREFECT_API_URL=url, PREFECT_HOME=str(home),
                       PREFECT_SERVER_ANALYTICS_ENABLED="false")
+    from prefect.context import refresh_global_settings_context
     from prefect.settings import PREFECT_API_URL, PREFECT_HOME, temporary_settings
 
+    # threads without the settings context read the global settings, made at import: they
+    # get the URL too (else Prefect's events worker may start a temporary server of its own)
+    refresh_global_settings_context()
     with temporary_settings(updates={PREFECT_API_URL: url, PREFECT_HOME: str(home)}):
         yield url
     for k, v in saved.items():
@@ -98,6 +102,7 @@ def prefect_server(tmp_path_factory):
             os.environ.pop(k, None)
         else:
             os.environ[k] = v
+    refresh_global_settings_context()
     _stop_group(proc)
     log.close()
 

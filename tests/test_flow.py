@@ -7,10 +7,12 @@ route with its day cut into one band per day type, so a run is 2 patterns x 1 tr
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -508,3 +510,34 @@ def test_damage_parts_are_submitted_no_faster_than_workers_free(prefect_server):
     state.update(most=0, most_unfinished=0, finished=0)
     values, _ = fan_out(None)
     assert values == [i * i for i in range(6)] and state["most"] > 2
+
+
+def test_an_api_url_exported_after_import_reaches_threads_without_the_flow_context(tmp_path):
+    """Prefect reads its global settings at import; ``_ensure_api`` (which the CLI and the
+    test fixture reach after importing Prefect) rebuilds them, so a thread without the flow's
+    settings context (where Prefect's events worker may first start) sees the API's URL and
+    starts no temporary server of its own."""
+    code = textwrap.dedent("""
+        import json, os, threading
+        from flows import assess_flow
+        from prefect.settings import PREFECT_API_URL
+        os.environ["PREFECT_API_URL"] = "http://127.0.0.1:9/api"
+        seen = {}
+        def look(key):
+            seen[key] = PREFECT_API_URL.value()
+        for key, before in (("before", None), ("after", assess_flow._ensure_api)):
+            if before is not None:
+                before()
+            t = threading.Thread(target=look, args=(key,))
+            t.start()
+            t.join()
+        print(json.dumps(seen))
+    """)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    repo = Path(__file__).resolve().parents[1]
+    env.update(PREFECT_HOME=str(tmp_path / "home"), PYTHONPATH=str(repo))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120, cwd=repo)
+    assert out.returncode == 0, out.stderr
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seen == {"before": None, "after": "http://127.0.0.1:9/api"}
