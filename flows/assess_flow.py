@@ -337,17 +337,20 @@ def assess_route(route_dir: str, out_dir: str = "out",
         damage.PathLoadStore().prune((CACHE_DAYS + 1) * 86400.0)
         calls: list = []  # (day type, strategy, jobs) of each vehicle task, in order
 
+        def submit_vehicle(day, s, jobs, tfs, task=vehicle):
+            return task.submit(plan.config, v_hashes, day, s, len(jobs), jobs, tfs)
+
         def vehicle_call(day, s, jobs, tfs):
             calls.append((day, s, jobs))
-            return vehicle.submit(plan.config, v_hashes, day, s, len(jobs), jobs, tfs)
+            return submit_vehicle(day, s, jobs, tfs)
 
         def gather(traj_futures, case_futures):
             _progress(traj_futures + case_futures, f"{plan.route}: simulations")
             t_bundles = _take(traj_futures)
             return t_bundles, _with_path_loads(
                 _take(case_futures), calls, plan, t_bundles,
-                lambda day, s, jobs, tfs: vehicle.with_options(refresh_cache=True).submit(
-                    plan.config, v_hashes, day, s, len(jobs), jobs, tfs))
+                lambda day, s, jobs, tfs: submit_vehicle(
+                    day, s, jobs, tfs, vehicle.with_options(refresh_cache=True)))
 
         trajectories, cases = assess.simulate_all(
             plan, lambda p, jobs: traffic.submit(plan.config.sumo, t_hashes, p,

@@ -361,19 +361,42 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
     trips, each then carrying all of its pattern's passes.
     """
     chosen = [c for c in cases if seeds is None or c[1] in seeds]
-    pats, sds, axles, loads, speeds = [], [], [], [], []
-    for pattern, seed, pl in chosen:
-        for w, name in enumerate(pl.wheel_names):
-            if not name.endswith("." + side):
-                continue
-            pats.append(pattern)
-            sds.append(int(seed))
-            axles.append(_axle(name))
-            loads.append(pl.force_n[w])
-            speeds.append(pl.wheel_speed(w))
-    return Blocks(tuple(pats), tuple(sds), tuple(axles), np.asarray(loads, dtype=np.float32),
-                  np.asarray(speeds, dtype=np.float32),
-                  _repetitions([c[0] for c in chosen], pats, pattern_passes))
+    return _filled_blocks(chosen, (side,), pattern_passes)[side]
+
+
+def _filled_blocks(runs: Sequence[tuple[str, int, PathLoads | StoredPathLoads]],
+                   sides: Sequence[str], pattern_passes: pd.DataFrame) -> dict[str, Blocks]:
+    """The blocks of ``sides`` from ``runs`` (pattern, seed, path loads or their file), one
+    per (run, axle) in run order: arrays sized from the runs' wheel names, then filled run by
+    run, so that only one run's path loads are read at a time."""
+    cells = {pl.n_cells if isinstance(pl, StoredPathLoads) else np.shape(pl.force_n)[1]
+             for _, _, pl in runs}
+    if len(cells) > 1:
+        raise ValueError(f"the runs' path loads have different cell counts {sorted(cells)}")
+    n = cells.pop() if cells else 0
+    rows = {side: [(k, w) for k, (_, _, pl) in enumerate(runs)
+                   for w, name in enumerate(pl.wheel_names) if name.endswith("." + side)]
+            for side in sides}
+    loads = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
+    speeds = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
+    at = dict.fromkeys(sides, 0)
+    for _, _, stored in runs:
+        pl = loaded(stored)
+        for side in sides:
+            for w, name in enumerate(pl.wheel_names):
+                if name.endswith("." + side):
+                    loads[side][at[side]] = pl.force_n[w]
+                    speeds[side][at[side]] = pl.wheel_speed(w)
+                    at[side] += 1
+        del pl
+    out = {}
+    for side, r in rows.items():
+        pats = tuple(runs[k][0] for k, _ in r)
+        out[side] = Blocks(pats, tuple(int(runs[k][1]) for k, _ in r),
+                           tuple(_axle(runs[k][2].wheel_names[w]) for k, w in r),
+                           loads[side], speeds[side],
+                           _repetitions([p for p, _, _ in runs], pats, pattern_passes))
+    return out
 
 
 def _repetitions(trip_patterns: Sequence[str], block_patterns: Sequence[str],
@@ -564,44 +587,16 @@ def strategy_blocks(cases: Sequence[dict], strategy: str,
     """Both wheel paths' load blocks of one strategy's vehicle runs (in the order of
     ``cases``), the runs' path loads read one at a time.
 
-    The same blocks as :func:`blocks_for` gives for those runs, filled run by run into arrays
-    sized from the runs' wheel names, so a damage part holds the blocks and one run's path
-    loads instead of the blocks and every run's (18 km, 60 runs: 85 MB less). The block order
-    is the loading sequence of order-dependent models (strain hardening), so it is kept.
+    The blocks :func:`blocks_for` gives for those runs, both sides in one pass over the files,
+    so a damage part holds the blocks and one run's path loads instead of the blocks and every
+    run's (18 km, 60 runs: 85 MB less). The block order is the loading sequence of
+    order-dependent models (strain hardening), so it is kept.
     """
     runs = [(c["tag"]["pattern"], int(c["tag"]["seed"]), c["path_loads"])
             for c in cases if c["tag"]["strategy"] == strategy]
     if not runs:
         raise ValueError(f"no vehicle runs of strategy {strategy!r}")
-    n_cells = {pl.n_cells if isinstance(pl, StoredPathLoads) else np.shape(pl.force_n)[1]
-               for _, _, pl in runs}
-    if len(n_cells) != 1:
-        raise ValueError(f"strategy {strategy!r}: the runs' path loads have different cell "
-                         f"counts {sorted(n_cells)}")
-    n = n_cells.pop()
-    rows = {side: [(k, w) for k, (_, _, pl) in enumerate(runs)
-                   for w, name in enumerate(pl.wheel_names) if name.endswith("." + side)]
-            for side in SIDES}
-    loads = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
-    speeds = {side: np.empty((len(r), n), dtype=np.float32) for side, r in rows.items()}
-    at = {side: 0 for side in SIDES}
-    for _, _, stored in runs:
-        pl = loaded(stored)
-        for side in SIDES:
-            for w, name in enumerate(pl.wheel_names):
-                if name.endswith("." + side):
-                    loads[side][at[side]] = pl.force_n[w]
-                    speeds[side][at[side]] = pl.wheel_speed(w)
-                    at[side] += 1
-        del pl
-    out = {}
-    for side, r in rows.items():
-        pats = tuple(runs[k][0] for k, _ in r)
-        out[side] = Blocks(pats, tuple(runs[k][1] for k, _ in r),
-                           tuple(_axle(runs[k][2].wheel_names[w]) for k, w in r),
-                           loads[side], speeds[side],
-                           _repetitions([p for p, _, _ in runs], pats, pattern_passes))
-    return out
+    return _filled_blocks(runs, SIDES, pattern_passes)
 
 
 def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]:

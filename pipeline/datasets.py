@@ -66,12 +66,9 @@ def _write_parquet(name: str, frame: pd.DataFrame, path: Path) -> None:
     if len(frame) <= ROW_GROUP_ROWS:
         pq.write_table(to_table(name, frame), path)
         return
-    sch = schemas.schema(name)
-    cols = _columns(name, frame)
-    with pq.ParquetWriter(path, sch) as writer:
+    with pq.ParquetWriter(path, schemas.schema(name)) as writer:
         for start in range(0, len(frame), ROW_GROUP_ROWS):
-            part = frame.iloc[start:start + ROW_GROUP_ROWS]
-            writer.write_table(pa.Table.from_pandas(part[cols], schema=sch, preserve_index=False))
+            writer.write_table(to_table(name, frame.iloc[start:start + ROW_GROUP_ROWS]))
 
 
 def partition_dir(out_dir: Path, name: str, route: str, run_id: str) -> Path:
