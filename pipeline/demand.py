@@ -27,6 +27,7 @@ track.
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
@@ -128,10 +129,25 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
     -------
     tuple of (rate, edges)
         ``rate`` [-] times ``vehicles_per_hour`` is the route's flow [veh/h].
+
+    Notes
+    -----
+    The table is computed once per process for a network file (its path, size and
+    modification time) and the route's ``route_edges`` and ``cross_street_share``: every trip
+    of a route asks for it, and its shortest paths are exact searches (see
+    :func:`pipeline.sumo_network.read_net`), about 0.5 s on the 18 km benchmark corridor.
     """
-    net = read_net(str(net_file))
-    first = net.getEdge(cfg.route_edges[0]).getFromNode().getID()
-    last = net.getEdge(cfg.route_edges[-1]).getToNode().getID()
+    st = Path(net_file).stat()
+    return _od_table(str(net_file), st.st_mtime_ns, st.st_size, tuple(cfg.route_edges),
+                     float(cfg.cross_street_share), str(cfg.net or cfg.edges))
+
+
+@functools.lru_cache(maxsize=16)
+def _od_table(net_file: str, _mtime_ns: int, _size: int, route_edges: tuple[str, ...],
+              cross_street_share: float, source: str) -> tuple[tuple[float, tuple[str, ...]], ...]:
+    net = read_net(net_file)
+    first = net.getEdge(route_edges[0]).getFromNode().getID()
+    last = net.getEdge(route_edges[-1]).getToNode().getID()
     fringe: dict[str, tuple[list[Any], list[Any]]] = {}
     junction_of: dict[str, str] = {}   # fringe node -> its one neighbour
     for node in net.getNodes():
@@ -147,7 +163,7 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
             )
             junction_of[node.getID()] = next(iter(neighbours))
     ends = {first, last}
-    weight = {n: 1.0 if n in ends else cfg.cross_street_share for n in fringe}
+    weight = {n: 1.0 if n in ends else cross_street_share for n in fringe}
     cross_weight: dict[str, float] = {}
     for n in fringe:
         if n not in ends and weight[n] > 0 and fringe[n][1]:
@@ -182,7 +198,7 @@ def od_table(cfg: SumoConfig, net_file: Path) -> tuple[tuple[float, tuple[str, .
                               tuple(e.getID() for e in path)))
     if not table:
         raise TrafficConfigError(
-            f"{cfg.net or cfg.edges}: no background routes for passenger cars between the "
+            f"{source}: no background routes for passenger cars between the "
             "network's fringe edges (sumo.background = \"arterial\")"
         )
     return tuple(table)

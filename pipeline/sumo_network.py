@@ -226,9 +226,19 @@ class RouteGeometry:
 
 @lru_cache(maxsize=8)
 def read_net(net_file: str):
+    """The network as a :class:`sumolib.net.Net` (internal edges included), shared per process.
+
+    Read without sumolib's routing cache (``maxcache=0``). That cache keeps each search's
+    distance table per origin edge, unsettled entries included, and answers a later query
+    from it: a path can then depend on which queries ran before it, and two threads
+    routing on the same (shared) net write into the same table, so the paths, and the
+    background traffic drawn over them, depended on the threads' timing (the flaky
+    same-seed test of ``tests/test_traffic.py``). Without it every ``getShortestPath`` is a
+    fresh Dijkstra search, exact, and only reads the net, so it is safe from threads.
+    """
     import sumolib
 
-    return sumolib.net.readNet(net_file, withInternal=True)
+    return sumolib.net.readNet(net_file, withInternal=True, maxcache=0)
 
 
 def _read_bus_stops(additional: Path) -> list[dict[str, Any]]:

@@ -53,3 +53,54 @@ def test_rates_are_the_fringe_weights(long_corridor, tmp_path):
     total = sum(r for r, _ in od)
     assert total == pytest.approx(2.0 + cfg.cross_street_share * n_cross, rel=1e-9)
     assert all(r > 0 for r, _ in od)
+
+
+def test_background_routes_do_not_depend_on_thread_timing(tmp_path):
+    """Two threads computing the demo's table on one shared net get the table one thread gets.
+
+    sumolib's routing cache (a distance table per origin edge, written during every search)
+    made the paths depend on how the threads interleaved: with the interpreter switching
+    threads every microsecond, 13 of 30 such pairs differed. Here both caches of the table
+    (the net, the table itself) are cleared before each pair so that every pair computes."""
+    import sys
+    import threading
+
+    from pipeline import demand, sumo_network
+
+    cfg = load_route(REPO / "data" / "routes" / "demo").sumo
+    net = build_network(cfg, tmp_path)
+    reference = od_table(cfg, net)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        for _ in range(10):
+            sumo_network.read_net.cache_clear()
+            demand._od_table.cache_clear()
+            sumo_network.read_net(str(net))         # one net, shared by the two threads
+            out: list = [None, None]
+
+            def compute(i, out=out):
+                out[i] = od_table(cfg, net)
+
+            threads = [threading.Thread(target=compute, args=(i,)) for i in range(2)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            assert out[0] == reference and out[1] == reference
+    finally:
+        sys.setswitchinterval(interval)
+
+
+def test_the_table_is_recomputed_when_the_network_file_changes(tmp_path):
+    import os
+    import shutil
+
+    cfg = load_route(REPO / "data" / "routes" / "demo").sumo
+    net = tmp_path / "copy.net.xml"
+    shutil.copy(build_network(cfg, tmp_path), net)
+    first = od_table(cfg, net)
+    assert od_table(cfg, net) is first          # cached per process
+    os.utime(net, ns=(1, 1))                      # same bytes, another modification time
+    again = od_table(cfg, net)
+    assert again is not first and again == first
