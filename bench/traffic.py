@@ -42,6 +42,7 @@ def main(argv=None) -> int:
                     help="vehicles_per_hour values, comma-separated")
     ap.add_argument("--seed", type=int, default=0, help="traffic seed of every trip")
     args = ap.parse_args(argv)
+    import pipeline.sumo_trip as sumo_trip
     import pipeline.traffic as traffic
     from pipeline.sumo_network import build_network, geometry_on
 
@@ -62,21 +63,21 @@ def main(argv=None) -> int:
             spec = traffic._prepare(folder, "bench", vph, dwell, args.seed,
                                     os.path.join(tmp, "cache"))
             seen = {}
-            drive = traffic._drive
+            drive = sumo_trip._drive
 
-            def counting(libsumo, spec_, horizon, what, seen=seen, drive=drive):
-                rows = drive(libsumo, spec_, horizon, what)
+            def counting(libsumo, plan, seen=seen, drive=drive):
+                rows = drive(libsumo, plan)
                 seen["running"] = libsumo.vehicle.getIDCount()
                 seen["pending"] = len(libsumo.simulation.getPendingVehicles())
                 return rows
 
-            traffic._drive = counting
+            sumo_trip._drive = counting
             try:
                 t0 = time.perf_counter()
                 out = traffic._run_trip(spec)
                 wall = time.perf_counter() - t0
             finally:
-                traffic._drive = drive
+                sumo_trip._drive = drive
             trip = float(out["time_s"][-1])
             total += wall
             print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "

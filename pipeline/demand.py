@@ -41,12 +41,12 @@ import numpy as np
 
 from pipeline.config import SumoConfig, TrainVehicleType
 from pipeline.sumo_network import TRAIN_VCLASS, TrafficConfigError, read_net, sumo_binary
+from pipeline.sumo_trip import TRAIN_ID
 
 __all__ = ["CAR_TYPE_ID", "CAR_VCLASS", "CAR_VTYPE", "TRAIN_ID", "TRAIN_TYPE_ID",
            "background_vehicles", "check_routes_file", "od_table", "random_background",
            "routes_xml", "sumo_attributes", "sumo_tools_dir"]
 
-TRAIN_ID = "train"
 TRAIN_TYPE_ID = "art"
 CAR_TYPE_ID = "car"
 

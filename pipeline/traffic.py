@@ -39,31 +39,29 @@ libsumo runs one simulation per process and is not thread-safe, so it is only ev
 a worker process (a plain subprocess of the same interpreter, one per trip); the calling process,
 which writes Parquet, never loads it. This works from any thread and from daemonic processes
 (``multiprocessing.Pool``, Dask workers), where ``multiprocessing`` children are not allowed.
+The calling process draws the trip's traffic and writes its route file (:func:`_trip_plan`);
+the worker runs :mod:`pipeline.sumo_trip` alone, which imports numpy and libsumo but none of
+the pipeline's heavier libraries (121 MB against 267 MB per worker).
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import json
 import math
 import os
 import pickle
-import re
 import subprocess
 import sys
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from pipeline.config import SumoConfig
 from pipeline.demand import (
-    TRAIN_ID,
     background_vehicles,
     od_table,
     random_background,
@@ -83,6 +81,14 @@ from pipeline.sumo_network import (
     sumo_binary,
     unknown_name,
 )
+from pipeline.sumo_trip import (
+    TRAJECTORY_COLUMNS,
+    WORKER_CODE,
+    SignalWait,
+    TripFailed,
+    TripPlan,
+    run_trip,
+)
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
@@ -100,8 +106,6 @@ __all__ = [
     "sumo_attributes",
 ]
 
-#: Columns of a trajectory frame, in order.
-TRAJECTORY_COLUMNS = ("time_s", "chainage_m", "speed_m_s", "accel_m_s2", "edge", "stop_id")
 
 # --------------------------------------------------------------------------------------------
 # Simulation
@@ -110,7 +114,8 @@ TRAJECTORY_COLUMNS = ("time_s", "chainage_m", "speed_m_s", "accel_m_s2", "edge",
 
 @dataclasses.dataclass(frozen=True)
 class _TripSpec:
-    """Everything a worker process needs for one trip (picklable, no open handles)."""
+    """One trip as the calling process knows it before its traffic is drawn (:func:`_trip_plan`
+    turns it into the worker's :class:`~pipeline.sumo_trip.TripPlan`)."""
 
     cfg: SumoConfig
     net_file: Path
@@ -168,40 +173,16 @@ def _prepare(route, pattern: str, vehicles_per_hour: float, dwell_s: Mapping[str
                      int(seed), lane, routes, smoke, geometry.signals, bool(geometry.lane_changes))
 
 
-def _error_lines(log: Path) -> str:
-    """SUMO's "Error: ..." messages from its captured stderr (they name file, element and id)."""
-    if not log.is_file():
-        return ""
-    text = log.read_text(errors="replace")
-    errors = re.findall(r"Error: .*", text) or [ln.strip() for ln in text.splitlines() if ln.strip()][-5:]
-    return "\n  ".join(dict.fromkeys(errors))
+def _trip_plan(spec: _TripSpec, folder: Path) -> tuple[TripPlan, float]:
+    """Draw the trip's traffic from its seed, write its route files into ``folder`` and give
+    the worker's :class:`~pipeline.sumo_trip.TripPlan` and the train's planned departure [s].
 
-
-@contextlib.contextmanager
-def _stderr_to(path: Path):
-    """Send this process's file descriptor 2 (where SUMO's C++ code writes) to ``path``."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with open(path, "wb") as f:
-        os.dup2(f.fileno(), 2)
-    try:
-        yield
-    finally:
-        sys.stderr.flush()
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
-    """Run one SUMO simulation in this process (the worker) and record the train."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        # Only ever imported in the worker. Silences libsumo's import-time note that pyarrow's
-        # version differs from its vendored libarrow: this process does not use pyarrow, and
-        # the test suite checks Parquet in a process that imported libsumo (platform.md).
-        import libsumo
-
+    Runs in the calling process, so the worker imports nothing of the pipeline but
+    :mod:`pipeline.sumo_trip`. The random streams are the seed's: the train's departure offset
+    from ``[seed, 0]``, the background vehicles (and ``randomTrips.py``'s seed) from
+    ``[seed, 1]``, SUMO's own from ``seed``.
+    """
     cfg = spec.cfg
-    what = f"pattern {spec.pattern!r}, seed {spec.seed}"
     train_rng = np.random.default_rng([spec.seed, 0])
     traffic_rng = np.random.default_rng([spec.seed, 1])
     depart = cfg.warmup_s + float(train_rng.uniform(0.0, cfg.depart_window_s))
@@ -209,173 +190,52 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
         depart = 0.0
     horizon = depart + cfg.max_trip_s
     vehicles = background_vehicles(spec.od, spec.vehicles_per_hour, horizon, traffic_rng)
+    rou = folder / "trip.rou.xml"
+    rou.write_text(routes_xml(cfg, spec.od, vehicles, depart, spec.served, spec.depart_lane),
+                   encoding="utf-8")
+    route_files = [rou]
+    if spec.routes is not None:
+        route_files.append(spec.routes)
+    elif cfg.background == "random" and not spec.smoke:
+        extra = random_background(cfg, spec.net_file, spec.vehicles_per_hour, horizon,
+                                  int(traffic_rng.integers(2**31)), folder)
+        if extra is not None:
+            route_files.append(extra)
+    args = (
+        sumo_binary("sumo"), "--net-file", str(spec.net_file),
+        "--additional-files", str(cfg.additional),
+        "--route-files", ",".join(str(f) for f in route_files),
+        "--step-length", f"{cfg.step_length_s:g}", "--seed", str(spec.seed % 2**31),
+        # the insertion check fires at horizon, the trip check max_trip_s after insertion
+        "--begin", "0", "--end", f"{horizon + cfg.max_trip_s + 60:.1f}",
+        "--tls.yellow.min-decel", f"{cfg.train.decel_m_s2:g}",
+        "--time-to-teleport", "300", "--collision.action", "warn",
+        "--no-step-log", "true", "--no-warnings", "true", "--verbose", "false",
+        "--duration-log.disable", "true",
+    )
+    plan = TripPlan(
+        sumo_args=args, log_file=str(folder / "sumo-stderr.log"),
+        what=f"pattern {spec.pattern!r}, seed {spec.seed}",
+        vehicles_per_hour=spec.vehicles_per_hour, first_edge=cfg.route_edges[0],
+        horizon_s=horizon, max_trip_s=cfg.max_trip_s, max_signal_wait_s=cfg.max_signal_wait_s,
+        signals=tuple((sig.tls_id, float(sig.chainage_m)) for sig in spec.signals),
+        lane_changes=spec.lane_changes, net_file=str(spec.net_file),
+        additional=str(cfg.additional),
+    )
+    return plan, depart
 
-    with tempfile.TemporaryDirectory(prefix="trackwear-sumo-") as tmp:
-        rou = Path(tmp) / "trip.rou.xml"
-        rou.write_text(routes_xml(cfg, spec.od, vehicles, depart, spec.served, spec.depart_lane),
-                       encoding="utf-8")
-        route_files = [rou]
-        if spec.routes is not None:
-            route_files.append(spec.routes)
-        elif cfg.background == "random" and not spec.smoke:
-            extra = random_background(cfg, spec.net_file, spec.vehicles_per_hour, horizon,
-                                      int(traffic_rng.integers(2**31)), Path(tmp))
-            if extra is not None:
-                route_files.append(extra)
-        log = Path(tmp) / "sumo-stderr.log"
-        args = [
-            sumo_binary("sumo"), "--net-file", str(spec.net_file),
-            "--additional-files", str(cfg.additional),
-            "--route-files", ",".join(str(f) for f in route_files),
-            "--step-length", f"{cfg.step_length_s:g}", "--seed", str(spec.seed % 2**31),
-            # the insertion check fires at horizon, the trip check max_trip_s after insertion
-            "--begin", "0", "--end", f"{horizon + cfg.max_trip_s + 60:.1f}",
-            "--tls.yellow.min-decel", f"{cfg.train.decel_m_s2:g}",
-            "--time-to-teleport", "300", "--collision.action", "warn",
-            "--no-step-log", "true", "--no-warnings", "true", "--verbose", "false",
-            "--duration-log.disable", "true",
-        ]
-        with _stderr_to(log):
-            try:
-                libsumo.start(args)
-            except Exception as exc:  # libsumo.TraCIException says only "Process Error"
-                with contextlib.suppress(Exception):
-                    libsumo.close()
-                failure = TrafficSimulationError(
-                    f"SUMO could not start ({what}; net {spec.net_file}, additional "
-                    f"{cfg.additional}):\n  {exc}"
-                )
-            else:
-                failure = None
-                try:
-                    rows, t0, waits = _drive(libsumo, spec, horizon, what)
-                except libsumo.TraCIException as exc:
-                    failure = TrafficSimulationError(f"SUMO failed ({what}): {exc}")
-                finally:
-                    with contextlib.suppress(Exception):  # already failing or closed
-                        libsumo.close()
-        if failure is not None:
-            detail = _error_lines(log)
-            if detail:
-                failure = TrafficSimulationError(f"{failure.args[0]}\n  {detail}")
-            raise failure
-    cols = list(zip(*rows))
-    out = {name: np.asarray(col, dtype=float) for name, col in zip(TRAJECTORY_COLUMNS[:4], cols[:4])}
-    out["edge"] = np.asarray(cols[4], dtype=object)
-    out["stop_id"] = np.asarray(cols[5], dtype=object)
+
+def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
+    """Run one trip's SUMO simulation in this process (benchmarks; the stage uses
+    :func:`_run_in_worker`): libsumo must not have run a simulation in this process before."""
+    with tempfile.TemporaryDirectory(prefix="trackwear-trip-") as tmp:
+        plan, depart = _trip_plan(spec, Path(tmp))
+        try:
+            out = run_trip(plan)
+        except TripFailed as exc:
+            raise TrafficSimulationError(str(exc)) from None
     out["_depart_s"] = np.asarray([depart])
-    out["_insert_s"] = np.asarray([t0])
-    out["_signal_waits"] = waits
     return out
-
-
-@dataclasses.dataclass(frozen=True)
-class SignalWait:
-    """The train standing at a signal: which, where, for how long."""
-
-    tls_id: str
-    chainage_m: float
-    wait_s: float
-    time_s: float       # since the train's insertion, when the wait began
-
-
-SIGNAL_REACH_M = 40.0
-"""A train standing still off a platform within this distance before a signal's stop line is
-waiting at that signal [m]."""
-
-
-def _signal_ahead(signals, chainage_m: float) -> str:
-    """The id of the route's signal whose stop line is just ahead (within
-    :data:`SIGNAL_REACH_M`), else "". Computed from the route geometry only: no query of
-    SUMO's state, so recording waits cannot change the simulation."""
-    for sig in signals:
-        if -1.0 <= sig.chainage_m - chainage_m <= SIGNAL_REACH_M:
-            return sig.tls_id
-    return ""
-
-
-def _blocked_cause(libsumo, spec: _TripSpec, stand: dict | None, now: float) -> str:
-    """Why the train stands: the signal ahead, the vehicle ahead, or nothing found (called
-    only when the trip fails, so its query of SUMO cannot change a result)."""
-    v = libsumo.vehicle
-    if stand is not None and stand.get("tls"):
-        return (f"it stood {now - stand['since']:.0f} s at the signal {stand['tls']!r}: the "
-                f"network's signal plan holds the route's movement longer than SUMO's "
-                f"teleport time; check that program (validate's smoke run reports waits over "
-                f"max_signal_wait_s = {spec.cfg.max_signal_wait_s:g} s)")
-    leader = v.getLeader(TRAIN_ID, 50.0) if TRAIN_ID in v.getIDList() else None
-    if leader and leader[0]:
-        return (f"it stood behind vehicle {leader[0]!r} ({leader[1]:.0f} m ahead) in a queue "
-                f"that did not move (gridlock); lower the demand or check the junction design")
-    return "it could not move on (gridlock); lower the demand or check the junction design"
-
-
-def _drive(libsumo, spec: _TripSpec, horizon: float, what: str):
-    """Step the started simulation until the train leaves the route; one row per step.
-
-    Also records every wait of the train at a signal (:class:`SignalWait`: standing still off a
-    platform just before a signal's stop line), so that a signal plan holding the train is named
-    as the cause instead of "gridlock".
-    """
-    cfg, v, sim = spec.cfg, libsumo.vehicle, libsumo.simulation
-    rows: list[tuple[float, float, float, float, str, str]] = []
-    waits: list[SignalWait] = []
-    stand: dict | None = None  # current standstill off a bus stop: since, chainage, tls
-    t0 = odo0 = pos0 = None
-    while True:
-        libsumo.simulationStep()
-        now = sim.getTime()
-        if TRAIN_ID in sim.getStartingTeleportIDList():
-            at = rows[-1][1] if rows else 0.0
-            edge = rows[-1][4] if rows else cfg.route_edges[0]
-            raise TrafficSimulationError(
-                f"the train was teleported by SUMO near chainage {at:.0f} m on edge {edge!r} "
-                f"({what}, {spec.vehicles_per_hour:g} veh/h): "
-                + _blocked_cause(libsumo, spec, stand, now))
-        if TRAIN_ID in sim.getArrivedIDList():
-            if stand is not None and stand.get("tls"):
-                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
-                                        stand["since"] - t0))
-            return rows, t0, waits
-        if t0 is None:
-            if TRAIN_ID not in sim.getDepartedIDList():
-                if now > horizon:
-                    raise TrafficSimulationError(
-                        f"the train could not enter the network on edge {cfg.route_edges[0]!r} "
-                        f"within {cfg.max_trip_s:g} s ({what}): its entry lane stays blocked"
-                    )
-                continue
-            t0, odo0, pos0 = now, v.getDistance(TRAIN_ID), v.getLanePosition(TRAIN_ID)
-            # guided: keeps to its lane; strategic changes only where the route needs one
-            v.setLaneChangeMode(TRAIN_ID, 0 if not spec.lane_changes else 513)
-        elif now - t0 > cfg.max_trip_s:
-            cause = _blocked_cause(libsumo, spec, stand, now) if stand is not None else \
-                "it was still moving"
-            raise TrafficSimulationError(
-                f"the train did not reach the end of the route within max_trip_s = "
-                f"{cfg.max_trip_s:g} s ({what}); last at chainage {rows[-1][1]:.0f} m on "
-                f"edge {rows[-1][4]!r}: {cause}"
-            )
-        stop_id = ""
-        at_stop = v.isAtBusStop(TRAIN_ID)
-        if at_stop:
-            stops = v.getStops(TRAIN_ID, 1)
-            stop_id = stops[0].stoppingPlaceID if stops else ""
-        speed = v.getSpeed(TRAIN_ID)
-        chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
-        if speed < 0.1 and not at_stop:
-            signal = _signal_ahead(spec.signals, chain)
-            if stand is None:
-                stand = {"since": now, "at": chain, "tls": signal}
-            elif signal and not stand["tls"]:
-                stand["tls"] = signal
-        elif stand is not None:
-            if stand["tls"]:
-                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
-                                        stand["since"] - t0))
-            stand = None
-        rows.append((now - t0, chain, speed, v.getAcceleration(TRAIN_ID),
-                     v.getRoadID(TRAIN_ID), stop_id))
 
 
 def _frame(arrays: Mapping[str, np.ndarray]) -> pd.DataFrame:
@@ -383,24 +243,6 @@ def _frame(arrays: Mapping[str, np.ndarray]) -> pd.DataFrame:
     df["edge"] = df["edge"].astype(str)
     df["stop_id"] = df["stop_id"].astype(str)
     return df
-
-
-_WORKER_CODE = "import sys, json; sys.path[:0] = json.loads(sys.argv[1]); " \
-    "from pipeline.traffic import _worker_main; _worker_main(sys.argv[2], sys.argv[3])"
-
-
-def _worker_main(spec_file: str, result_file: str) -> None:
-    """Entry point of the worker process: one trip, result or error pickled to a file."""
-    with open(spec_file, "rb") as f:
-        spec = pickle.load(f)
-    try:
-        result: dict[str, Any] = {"ok": _run_trip(spec)}
-    except TrafficConfigError as exc:
-        result = {"error": "config", "message": str(exc)}
-    except TrafficSimulationError as exc:
-        result = {"error": "simulation", "message": str(exc)}
-    with open(result_file, "wb") as f:
-        pickle.dump(result, f, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _run_in_worker(spec: _TripSpec) -> dict[str, np.ndarray]:
@@ -413,11 +255,12 @@ def _run_in_worker(spec: _TripSpec) -> dict[str, np.ndarray]:
     """
     what = f"pattern {spec.pattern!r}, seed {spec.seed}"
     with tempfile.TemporaryDirectory(prefix="trackwear-trip-") as tmp:
-        spec_file, result_file = Path(tmp) / "spec.pkl", Path(tmp) / "result.pkl"
-        spec_file.write_bytes(pickle.dumps(spec, protocol=pickle.HIGHEST_PROTOCOL))
+        plan, depart = _trip_plan(spec, Path(tmp))
+        plan_file, result_file = Path(tmp) / "plan.pkl", Path(tmp) / "result.pkl"
+        plan_file.write_bytes(pickle.dumps(plan, protocol=pickle.HIGHEST_PROTOCOL))
         paths = [os.path.abspath(p) for p in sys.path if p]  # the child imports as we do
         proc = subprocess.run(
-            [sys.executable, "-c", _WORKER_CODE, json.dumps(paths), str(spec_file), str(result_file)],
+            [sys.executable, "-c", WORKER_CODE, json.dumps(paths), str(plan_file), str(result_file)],
             capture_output=True, text=True,
         )
         if not result_file.is_file():
@@ -427,9 +270,9 @@ def _run_in_worker(spec: _TripSpec) -> dict[str, np.ndarray]:
             )
         result = pickle.loads(result_file.read_bytes())
     if "ok" in result:
+        result["ok"]["_depart_s"] = np.asarray([depart])
         return result["ok"]
-    cls = TrafficConfigError if result["error"] == "config" else TrafficSimulationError
-    raise cls(result["message"])
+    raise TrafficSimulationError(result["message"])
 
 
 def simulate_trip(route: str | os.PathLike[str] | SumoConfig, pattern: str, day_type: str, band: str,

@@ -239,6 +239,31 @@ def test_caller_process_never_loads_libsumo(runs):
     assert "libsumo" not in sys.modules
 
 
+def test_the_sumo_worker_loads_none_of_the_pipelines_heavy_libraries(cache, tmp_path):
+    # The worker process lives for the whole SUMO simulation: it unpickles the plan the
+    # calling process made and runs pipeline.sumo_trip, without pandas, pyarrow, scipy, numba
+    # or the pipeline's config (which imports the physics models).
+    import pickle
+
+    spec = traffic._prepare(DEMO, "p", 300.0, DWELL, 3, cache)
+    plan, depart = traffic._trip_plan(spec, tmp_path)
+    assert depart > 0 and (tmp_path / "trip.rou.xml").is_file()
+    (tmp_path / "plan.pkl").write_bytes(pickle.dumps(plan))
+    code = textwrap.dedent(f"""
+        import pickle, sys
+        import pipeline.sumo_trip
+        with open({str(tmp_path / "plan.pkl")!r}, "rb") as f:
+            plan = pickle.load(f)
+        heavy = ("pandas", "pyarrow", "scipy", "numba", "pipeline.config", "pipeline.traffic",
+                 "sumolib", "models.road")
+        print(sorted(m for m in heavy if m in sys.modules), type(plan).__name__)
+    """)
+    root = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, cwd=root)
+    assert proc.stdout.split() == ["[]", "TripPlan"], proc.stderr
+
+
 def test_parquet_works_in_a_process_that_imported_libsumo(tmp_path):
     # platform.md: libsumo vendors its own libarrow; check pyarrow still writes and reads there.
     code = textwrap.dedent(f"""
