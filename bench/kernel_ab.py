@@ -1,7 +1,9 @@
 """A/B timing of the train kernel: this checkout's ``models/`` against a git revision's.
 
-Run: ``.venv/bin/python bench/kernel_ab.py [REV] [--rounds 20] [--seconds 30]`` (REV defaults
-to ``HEAD``: the uncommitted changes against the last commit).
+Run: ``.venv/bin/python bench/kernel_ab.py [REV] [--rounds 20] [--seconds 30] [--knots]`` (REV
+defaults to ``HEAD``: the uncommitted changes against the last commit). ``--knots``: the
+trajectory as SUMO-like 0.5 s samples, which REV resamples to arrays of the steps and the
+checkout evaluates in the kernel (:class:`models.train.KnotTrajectory`, as the route's runs).
 
 On a shared 2-core VM one run of a benchmark can be 30-50 % slower than the next, so two
 numbers from two runs of ``bench/train.py`` cannot tell a 10 % change. This bench runs the
@@ -47,18 +49,32 @@ secs = float(sys.argv[1])
 params = train.TrainParams.from_paper()
 speed = 60 / 3.6
 left, right = road.two_tracks(speed * secs + 60, 0.05, "B", seed=1)
+mode = sys.argv[2]  # "steps": the 1 kHz arrays; "frame": SUMO-like 0.5 s samples resampled;
+                   # "knots": the same samples evaluated in the kernel (models.train.KnotTrajectory)
 traj = train.constant_speed(speed, secs, 1e-3, start_chainage_m=35.0)
+knots = None
+if mode != "steps":
+    import pandas as pd
+    ts = np.arange(0.0, secs + 1e-9, 0.5)
+    frame = pd.DataFrame({"time_s": ts, "chainage_m": 35.0 + speed * ts,
+                          "speed_m_s": np.full(ts.size, speed), "accel_m_s2": np.zeros(ts.size)})
+    traj = train.Trajectory.from_frame(frame, 1e-3)
+    if mode == "knots":
+        knots = train.KnotTrajectory.from_frame(frame, 1e-3).knots()
 tracks, x0, dx, nn = train._tracks(left, right)
 ctrl = train.controller_options({})
 segs = np.array([[0.0, speed * secs / 3], [speed * secs / 3, speed * secs + 40.0]])
 cp = params.system().compile(9.81)
 
 def go(strategy, method):
-    return mb.run(cp, control.strategy_code(strategy), tracks, x0, dx, nn, traj.chainage,
-                  traj.accel, 1e-3, ctrl.hold_steps(1e-3), ctrl.damper_time_constant_s,
+    given = knots is None
+    kw = {} if given else {"knots": knots}
+    return mb.run(cp, control.strategy_code(strategy), tracks, x0, dx, nn,
+                  traj.chainage if given else None, traj.accel if given else None, 1e-3,
+                  ctrl.hold_steps(1e-3), ctrl.damper_time_constant_s,
                   ctrl.mixed_weight, params.c_max, 5, dwell_steps=ctrl.dwell_steps(1e-3),
-                  series=False, speed=traj.speed, cell_dx=0.5,
-                  n_cells=int((speed * secs + 100.0) / 0.5), segments=segs, method=method)
+                  series=False, speed=traj.speed if given else None, cell_dx=0.5,
+                  n_cells=int((speed * secs + 100.0) / 0.5), segments=segs, method=method, **kw)
 
 for line in sys.stdin:
     strategy, method = line.split()
@@ -72,10 +88,11 @@ for line in sys.stdin:
 """
 
 
-def _worker(path: str, cache: str, seconds: float) -> subprocess.Popen:
+def _worker(path: str, cache: str, seconds: float, mode: str = "steps") -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=path, NUMBA_CACHE_DIR=cache, OPENBLAS_NUM_THREADS="1",
                NUMBA_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, "-c", _WORKER, str(seconds)], stdin=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-c", _WORKER, str(seconds), mode],
+                            stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True, env=env, cwd=tempfile.gettempdir())
 
 
@@ -107,6 +124,9 @@ def main(argv=None) -> int:
     ap.add_argument("--strategies", default="",
                     help=f"comma list of more strategies to time with RK2 (of "
                          f"{', '.join(control.STRATEGIES)})")
+    ap.add_argument("--knots", action="store_true",
+                    help="the trajectory as 0.5 s samples: REV runs them resampled to 1 kHz "
+                         "arrays, the checkout evaluates them in the kernel (KnotTrajectory)")
     args = ap.parse_args(argv)
     extra = [s.strip() for s in args.strategies.split(",") if s.strip()]
     for s in extra:
@@ -124,8 +144,10 @@ def main(argv=None) -> int:
                   f"{archive.stderr.decode().strip()}", file=sys.stderr)
             return 2
         subprocess.run(["tar", "-x", "-C", rev_dir], input=archive.stdout, check=True)
-        procs = {args.rev: _worker(rev_dir, os.path.join(tmp, "cache-rev"), args.seconds),
-                 "checkout": _worker(ROOT, os.path.join(tmp, "cache-checkout"), args.seconds)}
+        procs = {args.rev: _worker(rev_dir, os.path.join(tmp, "cache-rev"), args.seconds,
+                                   "frame" if args.knots else "steps"),
+                 "checkout": _worker(ROOT, os.path.join(tmp, "cache-checkout"), args.seconds,
+                                     "knots" if args.knots else "steps")}
         try:
             for strategy, method in cases:  # compile and warm, not timed
                 for p in procs.values():

@@ -492,19 +492,25 @@ def band_rms(
             f"highest band upper edge {np.max(upper):.4g} Hz exceeds the Nyquist frequency "
             f"fs_hz/2 = {fs_hz / 2} Hz"
         )
-    spectrum = np.fft.rfft(x, axis=-1)
-    power = np.abs(spectrum) ** 2 / n**2
-    power[..., 1:] *= 2.0
-    if n % 2 == 0:
-        power[..., -1] /= 2.0  # the Nyquist bin is not doubled
-    power[..., 0] = 0.0
     freqs = np.fft.rfftfreq(n, d=1.0 / fs_hz)
-    # bins lower <= f < upper are contiguous; summed band by band (numpy's pairwise sum), not as
-    # a matrix product: BLAS sums in an order that depends on its thread count, and a result
-    # must not depend on the machine's cores or the task runner
     lo = np.searchsorted(freqs, lower, side="left")
     hi = np.searchsorted(freqs, upper, side="left")
-    return np.sqrt(np.stack([power[..., a:b].sum(axis=-1) for a, b in zip(lo, hi)], axis=-1))
+    # one signal at a time: a spectrum is 2-3 times its signal's size while it is computed
+    # (36 MB more for the 9 floor points of an 18 km trip at 200 Hz), the same values
+    out = np.empty(x.shape[:-1] + (len(lo),))
+    for idx in np.ndindex(x.shape[:-1]):
+        spectrum = np.fft.rfft(x[idx])
+        power = np.abs(spectrum) ** 2 / n**2
+        del spectrum
+        power[1:] *= 2.0
+        if n % 2 == 0:
+            power[-1] /= 2.0  # the Nyquist bin is not doubled
+        power[0] = 0.0
+        # bins lower <= f < upper are contiguous; summed band by band (numpy's pairwise sum),
+        # not as a matrix product: BLAS sums in an order that depends on its thread count, and
+        # a result must not depend on the machine's cores or the task runner
+        out[idx] = np.sqrt([power[a:b].sum() for a, b in zip(lo, hi)])
+    return out
 
 
 def a_w_bands(

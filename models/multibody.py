@@ -701,13 +701,85 @@ def _road_at(tracks, tr_x0, tr_inv_dx, tr_last, tr, x):
 
 
 @numba.njit(cache=True)
+def _fill_steps(j0, j1, k0, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c, kn_v, kn_a,
+                kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv):
+    """Steps ``j0`` to ``j1 - 1``: chainage, load signal and speed into ``bx``, ``ba``, ``bv``
+    from index ``k0`` on.
+
+    Given per step (``knots`` False): copied from the arrays. Given by knots (True): evaluated
+    as :func:`models.train._resample` does, to the bit: chainage by the monotone cubic's
+    piecewise polynomial (scipy's ``PPoly`` evaluation: the sum of ``c[3 - k] s^k``, ``s``
+    from the interval's start) with a running maximum, speed and signal linearly (numpy's
+    ``interp``, with its slopes ``kn_sv``, ``kn_sa``); the time of step j is
+    ``kn_t0 + dt j``. Steps must come in order, each once (``kn_state[0]`` is the interval,
+    ``kn_run[0]`` the running maximum).
+    """
+    if not knots:
+        for j in range(j0, j1):
+            k = k0 + j - j0
+            bx[k] = chainage[j]
+            ba[k] = signal[j]
+            bv[k] = speed[j]
+        return
+    m = kn_x.shape[0]
+    ip = kn_state[0]
+    run = kn_run[0]
+    for j in range(j0, j1):
+        k = k0 + j - j0
+        tj = kn_t0 + dt * j
+        while ip < m - 1 and tj >= kn_x[ip + 1]:
+            ip += 1
+        ic = ip if ip < m - 1 else m - 2   # the polynomial's interval: the last one beyond
+        s = tj - kn_x[ic]
+        res = 0.0
+        z = 1.0
+        for kp in range(4):
+            res = res + kn_c[3 - kp, ic] * z * 1.0
+            if kp < 3:
+                z *= s
+        if j == 0 or res > run:
+            run = res
+        bx[k] = run
+        if ip == m - 1:
+            bv[k] = kn_v[m - 1]
+            ba[k] = kn_a[m - 1]
+        elif tj == kn_x[ip]:
+            bv[k] = kn_v[ip]
+            ba[k] = kn_a[ip]
+        else:
+            x0 = kn_x[ip]
+            x1 = kn_x[ip + 1]
+            bv[k] = _linear(tj, x0, x1, kn_v[ip], kn_v[ip + 1], kn_sv[ip])
+            ba[k] = _linear(tj, x0, x1, kn_a[ip], kn_a[ip + 1], kn_sa[ip])
+    kn_state[0] = ip
+    kn_run[0] = run
+
+
+STEP_BLOCK = 4096
+"""Steps whose chainage, signal and speed :func:`integrate` evaluates at a time (its buffer)."""
+
+
+@numba.njit(cache=True, inline="always")
+def _linear(x, x0, x1, f0, f1, slope):
+    """numpy's ``interp`` inside an interval ``x0 < x < x1``, to the bit (its fallbacks for
+    a non-finite product included)."""
+    val = slope * (x - x0) + f0
+    if np.isnan(val):
+        val = slope * (x - x1) + f1
+        if np.isnan(val) and f0 == f1:
+            val = f0
+    return val
+
+
+@numba.njit(cache=True)
 def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt_idx, pt_coef,
               sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo, dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
               ty_off, g_ptr, g_idx, g_coef, coupled, p_c, r_c, l_c, s_inv, ld_idx, ld_gain, sens_pt,
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
               cell_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_d, seg_f2,
-              seg_max, rk2, rest_v, rest_a):
+              seg_max, rk2, rest_v, rest_a, n_steps, knots, kn_t0, kn_x, kn_c, kn_v, kn_a,
+              kn_sv, kn_sa, trec):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
     Parameters (arrays as built by :meth:`MultibodySystem.compile`, plus):
@@ -723,13 +795,19 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     ``switches`` (per damper), ``lift_offs`` and ``off_road`` (per tyre). dwell : minimum steps
     between two switches of a damper's command (0: none); a switch asked for sooner is not
     made, the command is held. full : whether ``rec`` is written (False: only the sensors are
-    kept, in ``srec``, one row per stored step). Sums over the stored steps, per tyre (chainage
+    kept, in ``srec``, one column per stored step). Sums over the stored steps, per tyre (chainage
     of tyre t: chainage - ty_off[t]; ds: its advance to the next stored step, 0 at the last;
     F: dynamic tyre force): over cells of cell_dx from chainage 0 (``cell_d`` += ds,
     ``cell_f`` += ds (ty_static + F), ``cell_s`` += ds speed, where ds > 0; no cells if
     cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
     F^2 ds, ``seg_max`` the largest F where ds > 0).
     rk2 : integrate with the explicit midpoint rule (two right-hand sides a step), not RK4.
+    n_steps : the number of steps; knots : whether the steps' chainage, signal and speed
+    are evaluated from the samples kn_t (time [s]), kn_c (the chainage's cubic coefficients
+    per interval), kn_v, kn_a (speed, signal) with slopes kn_sv, kn_sa, step j at time
+    kn_t0 + dt j (:func:`_fill_steps`, :class:`Knots`), instead of read from the arrays
+    ``chainage``, ``signal``, ``speed``; then the stored steps' chainage, speed and signal are
+    written into the columns of ``trec``.
     rest_v, rest_a : the train at rest (0: never). Once the train stands (chainage and load
     signal the same at the next step) with every coordinate's velocity below ``rest_v`` and
     acceleration below ``rest_a`` (SI, m or rad), the state is held until the train moves
@@ -749,7 +827,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     read; it also gives the velocities the law needs), then obtains RK4's first slope by adding
     only the change of the damper forces, so a step costs four evaluations whatever the law.
     """
-    n_steps = chainage.shape[0]
     n = mass.shape[0]
     npt = pt_idx.shape[0]
     nd = dm_up.shape[0]
@@ -798,8 +875,21 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     s6 = dt / 6.0
     tr_inv_dx = 1.0 / tr_dx
     tr_last = tr_n - 1
+    # the steps' chainage, signal and speed in a buffer of the steps base .. base + blen - 1
+    # (given per step or evaluated from knots, a block at a time), refilled when step
+    # i + every + 1 would run past it
+    blen = STEP_BLOCK + every + 2
+    bx = np.zeros(blen)
+    ba = np.zeros(blen)
+    bv = np.zeros(blen)
+    kn_state = np.zeros(1, dtype=np.int64)
+    kn_run = np.zeros(1)
+    base = 0
+    filled = min(blen, n_steps)   # steps base .. base + filled - 1 are in the buffer
+    _fill_steps(0, filled, 0, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c, kn_v, kn_a,
+                kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
     for t in range(nt):
-        z, out = _road_at(tracks, tr_x0, tr_inv_dx, tr_last, ty_track[t], chainage[0] - ty_off[t])
+        z, out = _road_at(tracks, tr_x0, tr_inv_dx, tr_last, ty_track[t], bx[0] - ty_off[t])
         rb[0, t] = z
         if out:
             off_road[t] += 1
@@ -807,13 +897,28 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     sm = 0.0
     held = False  # the state is at rest and held (see rest_v)
     for i in range(n_steps):
-        s0 = signal[i]
+        if i + every + 1 - base >= filled and base + filled < n_steps:
+            # keep steps i .. the buffer's end, evaluate the next ones after them
+            keep = base + filled - i
+            for k in range(keep):
+                bx[k] = bx[i - base + k]
+                ba[k] = ba[i - base + k]
+                bv[k] = bv[i - base + k]
+            j0 = base + filled
+            j1 = min(i + blen, n_steps)
+            _fill_steps(j0, j1, keep, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c,
+                        kn_v, kn_a, kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
+            base = i
+            filled = j1 - i
+        ci = i - base           # buffer indices of steps i and i + 1
+        cn = ci + 1
+        s0 = ba[ci]
         sample = i % hold == 0
         last = i == n_steps - 1
         changed = False
         stage = 0
         if held:
-            if not last and chainage[i + 1] == chainage[i] and signal[i + 1] == s0:
+            if not last and bx[cn] == bx[ci] and ba[cn] == s0:
                 stage = 1  # bookkeeping only
             else:
                 held = False
@@ -983,11 +1088,11 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             rec[o, c_ty + t] = ft
                         if n_sums:
                             # this stored step's share of the per-cell and per-segment sums
-                            x_t = chainage[i] - ty_off[t]
+                            x_t = bx[ci] - ty_off[t]
                             nxt = i + every
                             ds = 0.0
                             if nxt < n_steps:
-                                ds = (chainage[nxt] - ty_off[t]) - x_t
+                                ds = (bx[nxt - base] - ty_off[t]) - x_t
                                 if ds < 0.0:
                                     ds = 0.0
                             if n_cells > 0 and ds > 0.0:
@@ -995,7 +1100,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                                 if 0 <= cell < n_cells:
                                     cell_d[t, cell] += ds
                                     cell_f[t, cell] += ds * (ty_static[t] + ft)
-                                    cell_s[t, cell] += ds * speed[i]
+                                    cell_s[t, cell] += ds * bv[ci]
                             k_ = seg_ptr[t]
                             while k_ < n_seg and x_t >= seg_end[k_]:
                                 k_ += 1
@@ -1005,13 +1110,17 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                                 seg_f2[t, k_] += ft * ft * ds
                                 if ds > 0.0 and ft > seg_max[t, k_]:
                                     seg_max[t, k_] = ft
+                if store and knots:
+                    trec[0, o] = bx[ci]
+                    trec[1, o] = bv[ci]
+                    trec[2, o] = s0
                 if store:
                     for s_ in range(nsens):
                         ip = sens_pt[s_]
                         a2 = 0.0
                         for k in range(3):
                             a2 += pt_coef[ip, k] * kv[1, pt_idx[ip, k]]
-                        srec[o, s_] = a2
+                        srec[s_, o] = a2
                 if store and full:
                     for j in range(n):
                         rec[o, j] = qb[0, j]
@@ -1028,11 +1137,11 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         rec[o, c_jo + r] = -lam
                 if last:
                     break
-                s1 = signal[i + 1]
+                s1 = ba[cn]
                 sm = 0.5 * (s0 + s1)
                 for t in range(nt):
                     z, out = _road_at(tracks, tr_x0, tr_inv_dx, tr_last, ty_track[t],
-                                      chainage[i + 1] - ty_off[t])
+                                      bx[cn] - ty_off[t])
                     rb[2, t] = z
                     if out:
                         off_road[t] += 1
@@ -1041,7 +1150,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                     for t in range(nt):
                         rb[0, t] = rb[2, t]
                     break
-                if rest_v > 0.0 and chainage[i + 1] == chainage[i] and s1 == s0:
+                if rest_v > 0.0 and bx[cn] == bx[ci] and s1 == s0:
                     # standing: hold the state from the next step on once it is at rest
                     held = True
                     for j in range(n):
@@ -1095,11 +1204,50 @@ def _unsigned(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.uint64)
 
 
+@dataclass(frozen=True)
+class Knots:
+    """The steps' chainage, load signal and speed given by samples (e.g. SUMO's), for
+    :func:`run`: the kernel evaluates step ``j`` at time ``t0 + dt j`` as it integrates.
+
+    Chainage is the monotone cubic through the samples (``c``: the coefficients of scipy's
+    ``PchipInterpolator``, shape (4, samples - 1), highest power first) with a running maximum;
+    speed and signal are linear between samples (slopes per interval). Build it with
+    :meth:`models.train.KnotTrajectory.knots`.
+    """
+
+    t0: float
+    n_steps: int
+    t: np.ndarray
+    c: np.ndarray
+    speed: np.ndarray
+    signal: np.ndarray
+    speed_slope: np.ndarray
+    signal_slope: np.ndarray
+
+    def __post_init__(self) -> None:
+        m = np.asarray(self.t).shape[0]
+        if m < 2 or int(self.n_steps) < 1:
+            raise ValueError(f"knots need at least 2 samples and 1 step, got {m} and {self.n_steps}")
+        for name, shape in (("t", (m,)), ("c", (4, m - 1)), ("speed", (m,)), ("signal", (m,)),
+                            ("speed_slope", (m - 1,)), ("signal_slope", (m - 1,))):
+            a = np.ascontiguousarray(getattr(self, name), dtype=float)
+            if a.shape != shape:
+                raise ValueError(f"Knots.{name} must have shape {shape}, got {a.shape}")
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "t0", float(self.t0))
+        object.__setattr__(self, "n_steps", int(self.n_steps))
+
+
+_NO_KNOTS = Knots(0.0, 1, np.zeros(2), np.zeros((4, 1)), np.zeros(2), np.zeros(2), np.zeros(1),
+                  np.zeros(1))
+
+
 def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt: float,
         hold: int, tau: float, u: float, gain, every: int = 1,
         baumgarte_rate: float = BAUMGARTE_RATE, dwell_steps: int = 0, *, series: bool = True,
         speed=None, cell_dx: float = 0.0, n_cells: int = 0, segments=None,
-        method: str = "rk4", rest: tuple[float, float] | None = None) -> dict:
+        method: str = "rk4", rest: tuple[float, float] | None = None,
+        knots: Knots | None = None) -> dict:
     """Allocate outputs and call :func:`integrate`; returns a dict of arrays.
 
     ``codes`` is one strategy code (row of :data:`models.control.LAWS`) per damper, or one for
@@ -1116,18 +1264,37 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     ``cell_f``, ``cell_s`` (tyres x cells) and ``seg_d``, ``seg_f2``, ``seg_max`` (tyres x
     segments). ``rest`` = (velocity, acceleration) holds the state of a train at rest
     (:func:`integrate`'s ``rest_v``, ``rest_a``); None: every step is integrated.
+
+    ``knots`` (:class:`Knots`) gives the chainage, signal and speed of every step by their
+    samples instead: ``chainage``, ``signal`` and ``speed`` are then None, and the kernel
+    evaluates each step's values as it comes, so memory grows with the samples, not with the
+    steps; the stored steps' values are returned as ``traj`` (chainage, speed, signal x
+    stored samples).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     cp = compiled
-    n_steps = chainage.shape[0]
+    if knots is not None:
+        if chainage is not None or signal is not None or speed is not None:
+            raise ValueError("give the steps' chainage, signal and speed, or knots, not both")
+        if not isinstance(knots, Knots):
+            raise ValueError(f"knots must be a models.multibody.Knots, got {type(knots).__name__}")
+        n_steps = knots.n_steps
+        chainage = signal = np.zeros(0)
+    else:
+        chainage = np.ascontiguousarray(chainage, dtype=float)
+        signal = np.ascontiguousarray(signal, dtype=float)
+        n_steps = chainage.shape[0]
+        if signal.shape != (n_steps,):
+            raise ValueError(f"signal must have one value per step ({n_steps}), got {signal.shape}")
     n_out = (n_steps - 1) // every + 1
     n = cp.mass.shape[0]
     nd, nt, m, ns = cp.dm_up.shape[0], cp.ty_pt.shape[0], cp.g_ptr.shape[0] - 1, cp.sens_pt.shape[0]
     width = 2 * n + nt + nd + m
     # time-major while integrating: contiguous writes
     rec = np.zeros((n_out if series else 0, width))
-    srec = np.zeros((n_out, ns))
+    # sensor-major: the run's result as it is (a transposed copy would double it for a moment)
+    srec = np.zeros((ns, n_out))
     counts = {k: np.zeros(c, dtype=np.int64) for k, c in
               (("switches", nd), ("lift_offs", nt), ("off_road", nt))}
     codes = np.ascontiguousarray(np.broadcast_to(np.asarray(codes, dtype=np.int64), (nd,)))
@@ -1135,13 +1302,18 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
     gain = np.ascontiguousarray(np.broadcast_to(np.asarray(gain, dtype=float), (nd,)))
     n_cells = int(n_cells) if cell_dx > 0 else 0
     seg = np.zeros((0, 2)) if segments is None else np.asarray(segments, dtype=float).reshape(-1, 2)
-    if (n_cells or len(seg)) and speed is None:
+    if (n_cells or len(seg)) and speed is None and knots is None:
         raise ValueError("the in-loop sums need the speed at every step")
     if len(seg) and not (np.all(seg[:, 1] > seg[:, 0]) and np.all(seg[1:, 0] >= seg[:-1, 1])):
         raise ValueError("segments must be increasing [start, end) rows")
-    speed = np.zeros(n_steps) if speed is None else np.ascontiguousarray(speed, dtype=float)
-    if speed.shape != (n_steps,):
-        raise ValueError(f"speed must have one value per step ({n_steps}), got {speed.shape}")
+    if knots is not None:
+        speed = np.zeros(0)
+    else:
+        speed = np.zeros(n_steps) if speed is None else np.ascontiguousarray(speed, dtype=float)
+        if speed.shape != (n_steps,):
+            raise ValueError(f"speed must have one value per step ({n_steps}), got {speed.shape}")
+    kn = knots if knots is not None else _NO_KNOTS
+    trec = np.zeros((3, n_out if knots is not None else 0))
     sums = {k: np.zeros((nt, n_cells)) for k in ("cell_d", "cell_f", "cell_s")}
     sums.update({k: np.zeros((nt, len(seg))) for k in ("seg_d", "seg_f2")})
     sums["seg_max"] = np.full((nt, len(seg)), -np.inf)
@@ -1154,22 +1326,25 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         cp.g_coef, ix(cp.coupled), cp.p_c, cp.r_c, cp.l_c, cp.s_inv, ix(cp.ld_idx), cp.ld_gain,
         ix(cp.sens_pt), np.ascontiguousarray(tracks, dtype=float), np.asarray(tr_x0, dtype=float),
         np.asarray(tr_dx, dtype=float), np.asarray(tr_n, dtype=np.int64),
-        np.ascontiguousarray(chainage, dtype=float), np.ascontiguousarray(signal, dtype=float),
-        float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
+        chainage, signal, float(dt), int(hold), float(tau), float(u), gain, int(every), float(baumgarte_rate),
         rec, counts["switches"], counts["lift_offs"], counts["off_road"], int(dwell_steps),
         bool(series), srec, np.ascontiguousarray(cp.statics.tyre_load, dtype=float), speed,
         float(cell_dx) if n_cells else 1.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
         np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
         sums["seg_d"], sums["seg_f2"], sums["seg_max"],
-        method == "rk2", float(rest[0]) if rest else 0.0, float(rest[1]) if rest else 0.0)
+        method == "rk2", float(rest[0]) if rest else 0.0, float(rest[1]) if rest else 0.0,
+        int(n_steps), knots is not None, kn.t0, kn.t, kn.c, kn.speed, kn.signal, kn.speed_slope,
+        kn.signal_slope, trec)
     out = dict(counts)
+    if knots is not None:
+        out["traj"] = trec
     out.update(sums)
     start = 0
     for key, size in (("q", n), ("acc", n), ("tyre", nt), ("c", nd), ("joint", m)):
         out[key] = np.ascontiguousarray(rec[:, start:start + size].T)  # rows x samples
         start += size
     del rec
-    out["sensor"] = np.ascontiguousarray(srec.T)
+    out["sensor"] = srec
     out["drift"] = float(drift)
     out["drift_velocity"] = float(drift_v)
     return out

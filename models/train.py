@@ -428,31 +428,7 @@ class Trajectory:
             Listing required and present columns when one is missing; naming the row when time
             does not increase or chainage decreases.
         """
-        required = ("time_s", "chainage_m", "speed_m_s", "accel_m_s2")
-        missing = [c for c in required if c not in df.columns]
-        if missing:
-            raise ValueError(f"trajectory frame lacks column(s) {', '.join(missing)}; required: "
-                             f"{', '.join(required)}; present: {', '.join(map(str, df.columns))}")
-        t = np.asarray(df["time_s"], dtype=float)
-        x = np.asarray(df["chainage_m"], dtype=float)
-        for name, a in (("time_s", t), ("chainage_m", x),
-                        ("speed_m_s", np.asarray(df["speed_m_s"], dtype=float)),
-                        ("accel_m_s2", np.asarray(df["accel_m_s2"], dtype=float))):
-            bad = ~np.isfinite(a)
-            if bad.any():
-                raise ValueError(f"trajectory column {name}: row {int(np.argmax(bad))} is not finite")
-        if t.size < 2:
-            raise ValueError(f"trajectory frame needs at least 2 rows, got {t.size}")
-        if np.any(np.diff(t) <= 0):
-            i = int(np.argmax(np.diff(t) <= 0)) + 1
-            raise ValueError(f"trajectory column time_s must increase; row {i} is {t[i]!r} after "
-                             f"{t[i - 1]!r}")
-        if np.any(np.diff(x) < 0):
-            i = int(np.argmax(np.diff(x) < 0)) + 1
-            raise ValueError(f"trajectory column chainage_m must not decrease; row {i} is "
-                             f"{x[i]!r} after {x[i - 1]!r}")
-        return _resample(t, x, np.asarray(df["speed_m_s"], dtype=float),
-                         np.asarray(df["accel_m_s2"], dtype=float), check_dt(dt))
+        return _resample(*_frame_samples(df), check_dt(dt))
 
     def to_frame(self):
         import pandas as pd
@@ -461,16 +437,123 @@ class Trajectory:
                              "speed_m_s": self.speed, "accel_m_s2": self.accel})
 
 
-def _resample(t, x, v, a, dt) -> Trajectory:
-    from scipy.interpolate import PchipInterpolator
+def _frame_samples(df):
+    """time, chainage, speed, accel of a trajectory frame, checked (see
+    :meth:`Trajectory.from_frame`)."""
+    required = ("time_s", "chainage_m", "speed_m_s", "accel_m_s2")
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise ValueError(f"trajectory frame lacks column(s) {', '.join(missing)}; required: "
+                         f"{', '.join(required)}; present: {', '.join(map(str, df.columns))}")
+    return _checked_samples(*(np.asarray(df[c], dtype=float) for c in required))
 
+
+def _checked_samples(t, x, v, a):
+    """The samples (time, chainage, speed, accel) as float arrays, checked; messages name
+    the frame's columns and the row."""
+    t, x, v, a = (np.ascontiguousarray(np.asarray(c, dtype=float)) for c in (t, x, v, a))
+    for name, arr in (("time_s", t), ("chainage_m", x), ("speed_m_s", v), ("accel_m_s2", a)):
+        if arr.ndim != 1 or arr.shape != t.shape:
+            raise ValueError(f"trajectory column {name} must be one-dimensional with one value "
+                             f"per time, got shape {arr.shape}, time_s has {t.shape}")
+    for name, arr in (("time_s", t), ("chainage_m", x), ("speed_m_s", v), ("accel_m_s2", a)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            raise ValueError(f"trajectory column {name}: row {int(np.argmax(bad))} is not finite")
+    if t.size < 2:
+        raise ValueError(f"trajectory frame needs at least 2 rows, got {t.size}")
+    if np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise ValueError(f"trajectory column time_s must increase; row {i} is {t[i]!r} after "
+                         f"{t[i - 1]!r}")
+    if np.any(np.diff(x) < 0):
+        i = int(np.argmax(np.diff(x) < 0)) + 1
+        raise ValueError(f"trajectory column chainage_m must not decrease; row {i} is "
+                         f"{x[i]!r} after {x[i - 1]!r}")
+    return t, x, v, a
+
+
+def _n_steps(t, dt) -> int:
     n = int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
     if n < 2:
         raise ValueError(f"trajectory lasts {t[-1] - t[0]!r} s, shorter than one step dt={dt!r}")
+    return n
+
+
+def _resample(t, x, v, a, dt) -> Trajectory:
+    from scipy.interpolate import PchipInterpolator
+
+    n = _n_steps(t, dt)
     tn = t[0] + dt * np.arange(n)
     xn = PchipInterpolator(t, x)(tn)
     xn = np.maximum.accumulate(xn)  # guard round-off: chainage never decreases
     return Trajectory(t=tn, chainage=xn, speed=np.interp(tn, t, v), accel=np.interp(tn, t, a))
+
+
+@dataclass(frozen=True)
+class KnotTrajectory:
+    """The train's motion given by its samples (SUMO's steps), evaluated at every integration
+    step inside the kernel instead of resampled beforehand.
+
+    The values at the steps are those of :meth:`Trajectory.from_frame` to the bit (chainage
+    by the monotone cubic through the samples with a running maximum, speed and acceleration
+    linearly; :func:`models.multibody._next_sample`), but no array of the steps is ever made:
+    a run's memory grows with the samples, not with the steps (at 1 kHz an 18 km trip's
+    resampled arrays are 4 x 18 MB, with 50 MB more while they are computed).
+
+    Attributes
+    ----------
+    t, chainage, speed, accel : ndarray
+        The samples: time [s] (increasing, any spacing), nose chainage [m] (not decreasing),
+        speed [m/s], longitudinal acceleration [m/s^2].
+    dt : float
+        The integration step [s]; step j is at ``t[0] + dt j``, up to ``t[-1]``.
+    """
+
+    t: np.ndarray = field(repr=False)
+    chainage: np.ndarray = field(repr=False)
+    speed: np.ndarray = field(repr=False)
+    accel: np.ndarray = field(repr=False)
+    dt: float = 1e-3
+
+    def __post_init__(self) -> None:
+        t, x, v, a = _checked_samples(self.t, self.chainage, self.speed, self.accel)
+        for name, arr in (("t", t), ("chainage", x), ("speed", v), ("accel", a)):
+            object.__setattr__(self, name, np.ascontiguousarray(arr))
+        object.__setattr__(self, "dt", check_dt(self.dt))
+        _n_steps(self.t, self.dt)
+
+    @classmethod
+    def from_frame(cls, df, dt: float) -> KnotTrajectory:
+        """From a frame with columns time_s, chainage_m, speed_m_s, accel_m_s2 (as
+        :meth:`Trajectory.from_frame`, whose checks and messages it shares)."""
+        t, x, v, a = _frame_samples(df)
+        return cls(t, x, v, a, dt)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of ``dt`` from the first sample to the last."""
+        return _n_steps(self.t, self.dt)
+
+    def with_dt(self, dt: float) -> KnotTrajectory:
+        """The same samples at integration step ``dt`` [s]."""
+        return dataclasses.replace(self, dt=dt)
+
+    def knots(self):
+        """The kernel's :class:`models.multibody.Knots`."""
+        from scipy.interpolate import PchipInterpolator
+
+        t = self.t
+        return mb.Knots(
+            t0=float(t[0]), n_steps=self.n_steps, t=t,
+            c=PchipInterpolator(t, self.chainage).c, speed=self.speed, signal=self.accel,
+            # numpy's interp computes these slopes (its precomputed ones): same values
+            speed_slope=(self.speed[1:] - self.speed[:-1]) / (t[1:] - t[:-1]),
+            signal_slope=(self.accel[1:] - self.accel[:-1]) / (t[1:] - t[:-1]))
+
+    def resample(self) -> Trajectory:
+        """Every step's values as a :class:`Trajectory` (the values the kernel evaluates)."""
+        return _resample(self.t, self.chainage, self.speed, self.accel, self.dt)
 
 
 def constant_speed(speed_m_s: float, duration_s: float, dt: float,
@@ -885,13 +968,16 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         raise ValueError(f"params must be a TrainParams, got {type(params).__name__}")
     code = strategy_code(strategy)
     dt = check_dt(dt)
-    if not isinstance(trajectory, Trajectory):
-        raise ValueError(f"trajectory must be a models.train.Trajectory, got "
+    if not isinstance(trajectory, Trajectory | KnotTrajectory):
+        raise ValueError(f"trajectory must be a models.train.Trajectory or KnotTrajectory, got "
                          f"{type(trajectory).__name__}")
     if int(output_every) != output_every or output_every < 1:
         raise ValueError(f"output_every must be a whole number >= 1, got {output_every!r}")
     output_every = int(output_every)
-    if not math.isclose(trajectory.dt, dt, rel_tol=1e-9):
+    knots = None
+    if isinstance(trajectory, KnotTrajectory):
+        knots = trajectory.with_dt(dt).knots()
+    elif not math.isclose(trajectory.dt, dt, rel_tol=1e-9):
         trajectory = trajectory.resample(dt)
     ctrl = controller_options(options)
     hold = ctrl.hold_steps(dt)
@@ -914,26 +1000,34 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     grid = load_grid
     if grid is not None and not isinstance(grid, LoadGrid):
         raise ValueError(f"load_grid must be a models.train.LoadGrid, got {type(grid).__name__}")
-    out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage, trajectory.accel, dt, hold,
+    given = knots is None  # the steps' values given per step (else evaluated from knots)
+    out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage if given else None,
+                 trajectory.accel if given else None, dt, hold,
                  ctrl.damper_time_constant_s, u, gain, output_every,
                  dwell_steps=ctrl.dwell_steps(dt), series=bool(series),
-                 speed=trajectory.speed if grid is not None else None,
+                 speed=trajectory.speed if grid is not None and given else None,
                  cell_dx=grid.cell_m if grid is not None else 0.0,
                  n_cells=grid.n_cells if grid is not None else 0,
                  segments=grid.segments if grid is not None else None,
                  method=integrator,
-                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None)
+                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None,
+                 knots=knots)
     sums = None if grid is None else LoadSums(
         grid, out["cell_d"], out["cell_f"], out["cell_s"], out["seg_d"], out["seg_f2"],
         out["seg_max"])
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)
+    if given:
+        t_out = np.ascontiguousarray(trajectory.t[sl])
+        x_out, v_out, a_out = (np.ascontiguousarray(a[sl]) for a in
+                               (trajectory.chainage, trajectory.speed, trajectory.accel))
+    else:  # the stored steps' values, as the kernel evaluated them; times as _resample's
+        t_out = knots.t0 + dt * np.arange(0, knots.n_steps, output_every)
+        x_out, v_out, a_out = out["traj"]
     return TrainResult(
         strategy=STRATEGIES[code], params=params, dt=dt, output_every=output_every,
-        t=np.ascontiguousarray(trajectory.t[sl]),
-        chainage=np.ascontiguousarray(trajectory.chainage[sl]),
-        speed=np.ascontiguousarray(trajectory.speed[sl]),
-        accel=np.ascontiguousarray(trajectory.accel[sl]), wheel_names=params.wheel_names,
+        t=t_out, chainage=np.ascontiguousarray(x_out), speed=np.ascontiguousarray(v_out),
+        accel=np.ascontiguousarray(a_out), wheel_names=params.wheel_names,
         wheel_offset_m=cp.ty_off.copy(), static_wheel_load=cp.statics.tyre_load.copy(),
         tyre_force_dynamic=out["tyre"], wheel_displacement=out["q"][nb:],
         wheel_acceleration=out["acc"][nb:], floor_point_names=params.floor_point_names,

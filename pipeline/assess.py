@@ -630,9 +630,10 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
 
     params = cfg.vehicle.train_params()
     left, right = route_road(cfg, track_m=params.track_m)
-    traj = train.Trajectory.from_frame(trajectory, VEHICLE_DT_S)
-    # the kernel sums the loads over the damage cells and segments in its loop and keeps only
-    # the floor accelerations: memory grows with those samples, not with every state
+    # the kernel evaluates the trajectory at each step from SUMO's samples, sums the loads over
+    # the damage cells and segments in its loop and keeps only the floor accelerations: memory
+    # grows with those samples, not with the steps
+    traj = train.KnotTrajectory.from_frame(trajectory, VEHICLE_DT_S)
     grid = train.LoadGrid(length_m=cfg.length_m, cell_m=cfg.damage.resolution_m,
                           segments=tuple((s.chainage_start_m, s.chainage_end_m)
                                          for s in cfg.segments))
