@@ -497,7 +497,7 @@ class KnotTrajectory:
 
     The values at the steps are those of :meth:`Trajectory.from_frame` to the bit (chainage
     by the monotone cubic through the samples with a running maximum, speed and acceleration
-    linearly; :func:`models.multibody._next_sample`), but no array of the steps is ever made:
+    linearly; :func:`models.multibody._fill_steps`), but no array of the steps is ever made:
     a run's memory grows with the samples, not with the steps (at 1 kHz an 18 km trip's
     resampled arrays are 4 x 18 MB, with 50 MB more while they are computed).
 
@@ -1018,16 +1018,14 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)
     if given:
-        t_out = np.ascontiguousarray(trajectory.t[sl])
-        x_out, v_out, a_out = (np.ascontiguousarray(a[sl]) for a in
-                               (trajectory.chainage, trajectory.speed, trajectory.accel))
-    else:  # the stored steps' values, as the kernel evaluated them; times as _resample's
+        t_out, x_out, v_out, a_out = (np.ascontiguousarray(a[sl]) for a in (
+            trajectory.t, trajectory.chainage, trajectory.speed, trajectory.accel))
+    else:  # the stored steps' values (rows), as the kernel evaluated them; times as _resample's
         t_out = knots.t0 + dt * np.arange(0, knots.n_steps, output_every)
         x_out, v_out, a_out = out["traj"]
     return TrainResult(
         strategy=STRATEGIES[code], params=params, dt=dt, output_every=output_every,
-        t=t_out, chainage=np.ascontiguousarray(x_out), speed=np.ascontiguousarray(v_out),
-        accel=np.ascontiguousarray(a_out), wheel_names=params.wheel_names,
+        t=t_out, chainage=x_out, speed=v_out, accel=a_out, wheel_names=params.wheel_names,
         wheel_offset_m=cp.ty_off.copy(), static_wheel_load=cp.statics.tyre_load.copy(),
         tyre_force_dynamic=out["tyre"], wheel_displacement=out["q"][nb:],
         wheel_acceleration=out["acc"][nb:], floor_point_names=params.floor_point_names,
