@@ -239,6 +239,40 @@ def spectra_rows(floor_acceleration: np.ndarray, fs_hz: float,
     return pd.DataFrame(rows, columns=["point", "band_center_hz", "band_rms_m_s2"])
 
 
+SPECTRA_KEYS = ("pattern", "strategy", "point", "band_center_hz")
+"""What a row of the run's ``spectra`` dataset is per: its trips (seeds) are pooled."""
+
+
+def spectra_over_trips(spectra: pd.DataFrame) -> pd.DataFrame:
+    """Pool the per-trip band rms over the trips: ``sqrt(mean(rms**2))`` per pattern,
+    strategy, point and band (the rms of the trips' signals taken together, equal lengths).
+
+    Groups are in order of first appearance, one row each; rows with a missing key are
+    dropped (as ``groupby``). Each group's squares are summed in its row order, one position
+    of every group at a time, so for groups of up to 7 trips the values equal
+    ``np.sqrt(np.mean(np.square(v)))`` bit for bit (numpy sums fewer than 8 values in order;
+    beyond, its pairwise sum may differ in the last bit). That per-group ``apply`` took 4.2 s
+    for the demo's 9 180 groups.
+    """
+    keys = list(SPECTRA_KEYS)
+    codes = spectra.groupby(keys, sort=False).ngroup().to_numpy()
+    rows = np.flatnonzero(codes >= 0)
+    rows = rows[np.argsort(codes[rows], kind="stable")]
+    grouped = codes[rows]
+    if rows.size == 0:
+        return spectra.loc[[], [*keys, "band_rms_m_s2"]].reset_index(drop=True)
+    starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
+    squares = np.square(spectra["band_rms_m_s2"].to_numpy(dtype=float)[rows])
+    counts = np.diff(np.r_[starts, rows.size])
+    total = squares[starts]
+    for j in range(1, int(counts.max())):
+        more = np.flatnonzero(counts > j)
+        total[more] += squares[starts[more] + j]
+    out = spectra[keys].iloc[rows[starts]].reset_index(drop=True)
+    out["band_rms_m_s2"] = np.sqrt(total / counts)
+    return out
+
+
 # --- damage ------------------------------------------------------------------------------------
 
 def axle_of(wheel: str) -> str:
@@ -794,10 +828,7 @@ def finish(plan: Plan, trajectories: Sequence[pd.DataFrame],
     traj = pd.concat(trajectories, ignore_index=True) if trajectories else pd.DataFrame()
     wl = pd.concat([c["wheel_loads"] for c in cases], ignore_index=True)
     cf = pd.concat([c["comfort"] for c in cases], ignore_index=True)
-    sp = pd.concat([c["spectra"] for c in cases], ignore_index=True)
-    sp = (sp.groupby(["pattern", "strategy", "point", "band_center_hz"], sort=False)
-          ["band_rms_m_s2"].apply(lambda v: float(np.sqrt(np.mean(np.square(v)))))
-          .reset_index())
+    sp = spectra_over_trips(pd.concat([c["spectra"] for c in cases], ignore_index=True))
     dm = damage_frames if damage_frames is not None else damage_all(plan, cases)
     parts = [dm["damage"]] + ([dm["paper"]] if "paper" in cfg.damage.models else [])
     dmg = pd.concat([p for p in parts if not p.empty], ignore_index=True)

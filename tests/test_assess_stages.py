@@ -212,3 +212,52 @@ def test_simulate_all_bundled_gives_the_per_trip_order():
     weekend = (("b", 0), ("b", 1), ("b", 2))
     assert calls == [("weekday", "s1", weekday), ("weekday", "s2", weekday),
                      ("weekend", "s1", weekend), ("weekend", "s2", weekend)]
+
+
+def _spectra_reference(sp: pd.DataFrame) -> pd.DataFrame:
+    """The per-group ``apply`` that ``finish`` used before ``spectra_over_trips``."""
+    return (sp.groupby(list(assess.SPECTRA_KEYS), sort=False)["band_rms_m_s2"]
+            .apply(lambda v: float(np.sqrt(np.mean(np.square(v))))).reset_index())
+
+
+def _trip_spectra(sizes, rng) -> pd.DataFrame:
+    """Rows of groups of the given sizes (trips), groups interleaved as trips append them."""
+    rows = []
+    for g, n in enumerate(sizes):
+        for k in range(n):
+            rows.append((("weekday.am", "weekend.pm")[g % 2], ("passive", "proposed")[g // 2 % 2],
+                         f"car{g % 3 + 1}.floor", 0.5 * 1.25 ** (g // 12), k,
+                         float(rng.lognormal(-3.0, 1.0))))
+    sp = pd.DataFrame(rows, columns=["pattern", "strategy", "point", "band_center_hz",
+                                     "seed", "band_rms_m_s2"])
+    return sp.sample(frac=1.0, random_state=3).sort_values("seed", kind="stable") \
+        .reset_index(drop=True)
+
+
+def test_spectra_over_trips_equals_the_per_group_rms_bit_for_bit():
+    rng = np.random.default_rng(5)
+    sp = _trip_spectra([1 + g % 7 for g in range(60)], rng)
+    got = assess.spectra_over_trips(sp)
+    pd.testing.assert_frame_equal(got, _spectra_reference(sp), check_exact=True)
+    # one row per group, in order of first appearance, pooled as rms over the trips
+    first = sp.drop_duplicates(list(assess.SPECTRA_KEYS))
+    assert got[list(assess.SPECTRA_KEYS)].equals(
+        first[list(assess.SPECTRA_KEYS)].reset_index(drop=True))
+    g = sp[(sp.pattern == got.pattern[0]) & (sp.strategy == got.strategy[0])
+           & (sp.point == got.point[0]) & (sp.band_center_hz == got.band_center_hz[0])]
+    assert got.band_rms_m_s2[0] == pytest.approx(np.sqrt(np.mean(g.band_rms_m_s2 ** 2)))
+
+
+def test_spectra_over_trips_of_many_trips_and_missing_keys():
+    rng = np.random.default_rng(6)
+    sp = _trip_spectra([9, 40, 1, 12], rng)
+    sp.loc[5, "point"] = None  # a row with no key is not pooled (as groupby drops it)
+    got = assess.spectra_over_trips(sp)
+    ref = _spectra_reference(sp)
+    assert len(got) == 4 and got.band_rms_m_s2.notna().all()
+    pd.testing.assert_frame_equal(got.drop(columns="band_rms_m_s2"),
+                                  ref.drop(columns="band_rms_m_s2"))
+    # beyond 7 trips numpy's pairwise sum may round differently: a few ulps of the sum
+    np.testing.assert_allclose(got.band_rms_m_s2, ref.band_rms_m_s2, rtol=1e-15, atol=0)
+    empty = assess.spectra_over_trips(sp.iloc[:0])
+    assert empty.empty and list(empty.columns) == [*assess.SPECTRA_KEYS, "band_rms_m_s2"]
