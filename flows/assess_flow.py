@@ -358,6 +358,9 @@ def assess_route(route_dir: str, out_dir: str = "out",
             vehicle_call, gather, bundled=True)
         logger.info("simulated %d trips and %d vehicle runs", len(trajectories), len(cases))
         memory.trim()  # the futures' pickled results, dropped as the values were taken
+        # the damage parts start on fresh workers, without what the SUMO and vehicle tasks
+        # left in theirs (the train kernels, the road and demand caches)
+        _recycle_workers(logger, "simulations")
         # release: each run's path loads are freed once no damage part needs them; a part's
         # runs are pickled when it is submitted, so no more are submitted than can run
         workers = getattr(FlowRunContext.get().task_runner, "max_workers", None)
@@ -367,6 +370,10 @@ def assess_route(route_dir: str, out_dir: str = "out",
                 {"tag": c["tag"], "path_loads": c["path_loads"]} for c in cs]),
             _take, release=True)
         logger.info("computed the damage stage")
+        # no task is submitted after this one: the idle workers' memory (the modules,
+        # kernels and caches of the simulations and damage parts) would stay through the
+        # flow's own assembling, writing and reporting
+        _recycle_workers(logger, "damage stage")
         frames = assemble_datasets(plan, trajectories, cases, dmg)
         logger.info("assembled %d datasets", len(frames))
         # the vehicle runs' frames and the damage parts are in the frames now: free them
@@ -382,6 +389,15 @@ def assess_route(route_dir: str, out_dir: str = "out",
             path = build_report(out_dir, plan.route, run_id)
             logger.info("report: %s", path)
         return run_id
+
+
+def _recycle_workers(logger, after: str) -> None:
+    """End the flow's idle worker processes (a process pool's; a Dask cluster keeps its own):
+    a later task would start fresh ones (:meth:`flows.runners.RespawningProcessPoolTaskRunner
+    .recycle_workers`)."""
+    recycle = getattr(FlowRunContext.get().task_runner, "recycle_workers", None)
+    if recycle is not None:
+        logger.info("ended %d idle worker processes after the %s", recycle(), after)
 
 
 def _report_failure(out_dir, route: str, run_id: str) -> None:

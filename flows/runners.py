@@ -126,6 +126,32 @@ class RespawningExecutor(Executor):
         launch(pool, generation)
         return outer
 
+    def recycle(self) -> int:
+        """End the worker processes once their calls are done; later calls run on fresh ones.
+
+        A worker process keeps what the tasks it ran left behind: the modules and compiled
+        kernels they loaded, the caches they filled and the heap pages it could not return.
+        Between stages (and before the flow's own work, which submits nothing) that memory
+        is of no use. The current pool is replaced by a fresh one, whose workers start with
+        its first call (none when no call comes), and the old pool is shut down, waiting for
+        the calls already submitted to it. A call that loses its worker while the old pool
+        winds down is resubmitted to the fresh pool, as after any break.
+
+        Returns
+        -------
+        int
+            The worker processes that were ended.
+        """
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the task runner is shut down")
+            old = self._pool
+            self._pool = self._fresh_pool()
+            self._generation += 1
+        ended = len(getattr(old, "_processes", None) or {})
+        old.shutdown(wait=True)
+        return ended
+
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         with self._lock:
             self._closed = True
@@ -150,6 +176,13 @@ class RespawningProcessPoolTaskRunner(ProcessPoolTaskRunner):
         dup = super().duplicate()
         dup.max_respawns = self.max_respawns
         return dup
+
+    def recycle_workers(self) -> int:
+        """End the idle worker processes (:meth:`RespawningExecutor.recycle`), returning the
+        memory they hold to the system; a later task starts fresh ones. Returns how many
+        ended (0 outside the runner's context)."""
+        ex = getattr(self, "_executor", None)
+        return ex.recycle() if isinstance(ex, RespawningExecutor) else 0
 
     def __enter__(self):
         super().__enter__()

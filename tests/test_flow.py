@@ -356,6 +356,64 @@ def _task_runs(flow_run_name: str) -> list[tuple[str, str]]:
     return [(tr.name, tr.state.name if tr.state else "?") for tr in asyncio.run(read())]
 
 
+def _flow_run_messages(flow_run_name: str, run_id: str) -> list[str]:
+    """The log messages (the flow's and its tasks', in order) of the flow run called
+    ``flow_run_name`` that wrote the datasets of ``run_id``."""
+    import asyncio
+
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import (
+        FlowRunFilter,
+        FlowRunFilterName,
+        LogFilter,
+        LogFilterFlowRunId,
+    )
+    from prefect.client.schemas.sorting import LogSort
+
+    async def messages(client, flow_run_id) -> list[str]:
+        out: list[str] = []
+        while True:
+            page = await client.read_logs(log_filter=LogFilter(
+                flow_run_id=LogFilterFlowRunId(any_=[flow_run_id])),
+                sort=LogSort.TIMESTAMP_ASC, offset=len(out), limit=200)
+            out += [log.message for log in page]
+            if len(page) < 200:
+                return out
+
+    async def read():
+        async with get_client() as client:
+            runs = await client.read_flow_runs(
+                flow_run_filter=FlowRunFilter(name=FlowRunFilterName(any_=[flow_run_name])))
+            for run in runs:
+                found = await messages(client, run.id)
+                if any(m.startswith(f"wrote the datasets of run {run_id} ") for m in found):
+                    return found
+        raise AssertionError(f"no flow run {flow_run_name!r} wrote run {run_id}")
+
+    return asyncio.run(read())
+
+
+def test_the_flow_ends_its_idle_workers_between_stages(process_run, route):
+    """The flow ends its process pool's workers (and what they hold) once the simulations are
+    gathered, so the damage parts start on fresh ones, and once the damage stage is done,
+    since it submits no task after it: its own assembling, writing and report run without
+    them. It logs how many it ended (messages read up to the writing: the API may get the
+    last ones after the run returns)."""
+    messages = _flow_run_messages(f"assess {route}", process_run[1])
+    ended = [m for m in messages if m.startswith("ended ") and "idle worker" in m]
+    assert [m.split(" after the ")[1] for m in ended] == ["simulations", "damage stage"], ended
+    assert all(1 <= int(m.split()[1]) <= (os.cpu_count() or 1) for m in ended), ended
+
+    def first(test):
+        return next(i for i, m in enumerate(messages) if test(m))
+
+    order = [first(lambda m: m.startswith("simulated ")), first(lambda m: m == ended[0]),
+             first(lambda m: m.startswith("computed the damage stage")),
+             first(lambda m: m == ended[1]), first(lambda m: m.startswith("assembled ")),
+             first(lambda m: m.startswith("wrote the datasets"))]
+    assert order == sorted(order), messages
+
+
 def _task_states(flow_run_name: str) -> dict[str, list[str]]:
     """State names of the task runs of the latest flow run called ``flow_run_name``, by the
     first word of the task run's name (traffic, simulate, damage, ...)."""

@@ -72,3 +72,63 @@ def test_process_runner_of_the_flow_is_the_respawning_one():
     r = make_task_runner("process", workers=2)
     assert isinstance(r, RespawningProcessPoolTaskRunner)
     assert isinstance(r.duplicate(), RespawningProcessPoolTaskRunner)
+
+
+def _pid_after(seconds: float) -> int:
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_recycle_ends_the_workers_after_their_calls_and_later_calls_start_fresh_ones():
+    ex = RespawningExecutor(_pool())
+    try:
+        assert ex.recycle() == 0  # a pool that ran nothing has no worker to end
+        # calls still running when recycle is called finish on their workers first
+        futs = [ex.submit(_pid_after, 0.5) for _ in range(4)]
+        ended = ex.recycle()
+        old = {f.result(timeout=120) for f in futs}
+        assert 1 <= ended <= 2 and 1 <= len(old) <= 2
+        assert not any(_alive(pid) for pid in old)
+        new = {ex.submit(_pid_after, 0.0).result(timeout=120) for _ in range(3)}
+        assert new and not new & old
+        assert [f.result() for f in (ex.submit(_square_or_die, 5, None),)] == [25]
+    finally:
+        ex.shutdown()
+    assert ex.respawns == 0  # recycling is not a break
+    with pytest.raises(RuntimeError, match="shut down"):
+        ex.recycle()
+
+
+def test_a_worker_killed_while_its_pool_is_recycled_costs_a_resubmission(tmp_path):
+    ex = RespawningExecutor(_pool(1))
+    marker = str(tmp_path / "killed")
+    try:
+        fut = ex.submit(_kill_later, marker)
+        ex.recycle()
+        assert fut.result(timeout=120) == "survived"
+    finally:
+        ex.shutdown()
+    assert os.path.exists(marker)
+
+
+def _kill_later(marker: str) -> str:
+    """The first caller (that creates the marker) SIGKILLs itself after 0.5 s."""
+    import time
+
+    try:
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return "survived"
+    time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGKILL)
+    return "killed"  # pragma: no cover
