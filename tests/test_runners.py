@@ -101,7 +101,7 @@ def test_recycle_ends_the_workers_after_their_calls_and_later_calls_start_fresh_
         assert not any(_alive(pid) for pid in old)
         new = {ex.submit(_pid_after, 0.0).result(timeout=120) for _ in range(3)}
         assert new and not new & old
-        assert [f.result() for f in (ex.submit(_square_or_die, 5, None),)] == [25]
+        assert ex.submit(_square_or_die, 5, None).result(timeout=120) == 25
     finally:
         ex.shutdown()
     assert ex.respawns == 0  # recycling is not a break
