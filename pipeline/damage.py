@@ -332,6 +332,7 @@ class Blocks:
     speed_m_s: np.ndarray         # blocks x cells (float32)
     repetitions: np.ndarray       # horizons x blocks: axle passes within each horizon
     rows: np.ndarray | None = None  # these blocks' rows of the arrays (shared); None: all
+    first_cell: int = 0             # the route's cell in the arrays' first column
 
     def loads(self, sel) -> np.ndarray:
         """The wheel loads on the cells ``sel`` (indices) [N], float64 (exact: the models
@@ -344,7 +345,16 @@ class Blocks:
         return self._take(self.speed_m_s, sel).astype(np.float64)
 
     def _take(self, a: np.ndarray, sel) -> np.ndarray:
-        return a[:, sel] if self.rows is None else a[np.ix_(self.rows, np.asarray(sel))]
+        sel = np.asarray(sel)
+        if sel.dtype.kind not in "iu":
+            raise TypeError(f"cells must be given as indices, got an array of {sel.dtype}")
+        if self.first_cell:
+            sel = sel - self.first_cell
+        if sel.size and (sel.min() < 0 or sel.max() >= a.shape[1]):
+            raise IndexError(f"cells {sel.min() + self.first_cell}..{sel.max() + self.first_cell}"
+                             f" asked of blocks that hold cells {self.first_cell}.."
+                             f"{self.first_cell + a.shape[1] - 1}")
+        return a[:, sel] if self.rows is None else a[np.ix_(self.rows, sel)]
 
 
 def _axle(wheel: str) -> str:
@@ -365,15 +375,21 @@ def blocks_for(cases: Sequence[tuple[str, int, PathLoads]], side: str,
 
 
 def _filled_blocks(runs: Sequence[tuple[str, int, PathLoads | StoredPathLoads]],
-                   sides: Sequence[str], pattern_passes: pd.DataFrame) -> dict[str, Blocks]:
+                   sides: Sequence[str], pattern_passes: pd.DataFrame,
+                   window: tuple[int, int] | None = None) -> dict[str, Blocks]:
     """The blocks of ``sides`` from ``runs`` (pattern, seed, path loads or their file), one
     per (run, axle) in run order: arrays sized from the runs' wheel names, then filled run by
-    run, so that only one run's path loads are read at a time."""
+    run, so that only one run's path loads are read at a time. ``window`` (first cell, end
+    cell): only those cells; default all."""
     cells = {pl.n_cells if isinstance(pl, StoredPathLoads) else np.shape(pl.force_n)[1]
              for _, _, pl in runs}
     if len(cells) > 1:
         raise ValueError(f"the runs' path loads have different cell counts {sorted(cells)}")
-    n = cells.pop() if cells else 0
+    n_all = cells.pop() if cells else 0
+    lo, hi = (0, n_all) if window is None else (int(window[0]), int(window[1]))
+    if not 0 <= lo <= hi <= n_all:
+        raise ValueError(f"window {window} is not within the runs' {n_all} cells")
+    n = hi - lo
     rows = {side: [(k, w) for k, (_, _, pl) in enumerate(runs)
                    for w, name in enumerate(pl.wheel_names) if name.endswith("." + side)]
             for side in sides}
@@ -385,8 +401,8 @@ def _filled_blocks(runs: Sequence[tuple[str, int, PathLoads | StoredPathLoads]],
         for side in sides:
             for w, name in enumerate(pl.wheel_names):
                 if name.endswith("." + side):
-                    loads[side][at[side]] = pl.force_n[w]
-                    speeds[side][at[side]] = pl.wheel_speed(w)
+                    loads[side][at[side]] = pl.force_n[w, lo:hi]
+                    speeds[side][at[side]] = pl.wheel_speed(w)[lo:hi]
                     at[side] += 1
         del pl
     out = {}
@@ -395,7 +411,8 @@ def _filled_blocks(runs: Sequence[tuple[str, int, PathLoads | StoredPathLoads]],
         out[side] = Blocks(pats, tuple(int(runs[k][1]) for k, _ in r),
                            tuple(_axle(runs[k][2].wheel_names[w]) for k, w in r),
                            loads[side], speeds[side],
-                           _repetitions([p for p, _, _ in runs], pats, pattern_passes))
+                           _repetitions([p for p, _, _ in runs], pats, pattern_passes),
+                           first_cell=lo)
     return out
 
 
@@ -423,7 +440,8 @@ def blocks_of_seeds(blocks: Blocks, seeds: Sequence[int], pattern_passes: pd.Dat
     rows = np.asarray(keep, dtype=np.intp) if blocks.rows is None else blocks.rows[keep]
     return Blocks(pats, tuple(blocks.seed[i] for i in keep), tuple(blocks.axle[i] for i in keep),
                   blocks.wheel_load_n, blocks.speed_m_s,
-                  _repetitions([p for p, _ in trips], pats, pattern_passes), rows)
+                  _repetitions([p for p, _ in trips], pats, pattern_passes), rows,
+                  blocks.first_cell)
 
 
 @dataclass(frozen=True)
@@ -582,46 +600,69 @@ def _wanders(dmg_cfg) -> list[float]:
     return w
 
 
-def strategy_blocks(cases: Sequence[dict], strategy: str,
-                    pattern_passes: pd.DataFrame) -> dict[str, Blocks]:
+def strategy_blocks(cases: Sequence[dict], strategy: str, pattern_passes: pd.DataFrame,
+                    window: tuple[int, int] | None = None) -> dict[str, Blocks]:
     """Both wheel paths' load blocks of one strategy's vehicle runs (in the order of
     ``cases``), the runs' path loads read one at a time.
 
     The blocks :func:`blocks_for` gives for those runs, both sides in one pass over the files,
     so a damage part holds the blocks and one run's path loads instead of the blocks and every
     run's (18 km, 60 runs: 85 MB less). The block order is the loading sequence of
-    order-dependent models (strain hardening), so it is kept.
+    order-dependent models (strain hardening), so it is kept. ``window`` (first cell, end
+    cell): the blocks of those cells only (:attr:`Blocks.first_cell`); default all cells.
     """
+    return _filled_blocks(_strategy_runs(cases, strategy), SIDES, pattern_passes, window)
+
+
+def _strategy_runs(cases: Sequence[dict], strategy: str) -> list[tuple[str, int, object]]:
+    """(pattern, seed, path loads) of the strategy's vehicle runs, in the order of ``cases``."""
     runs = [(c["tag"]["pattern"], int(c["tag"]["seed"]), c["path_loads"])
             for c in cases if c["tag"]["strategy"] == strategy]
     if not runs:
         raise ValueError(f"no vehicle runs of strategy {strategy!r}")
-    return _filled_blocks(runs, SIDES, pattern_passes)
+    return runs
 
 
 def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]:
     """One strategy's part of the damage stage (guided): every model's rows along both wheel
     paths, hot spots, intervention years, route values (all trips and per trip) and, for
-    passive, the sensitivity cases. ``cases`` are that strategy's vehicle runs."""
+    passive, the sensitivity cases. ``cases`` are that strategy's vehicle runs.
+
+    The part goes along the route a window of segments at a time (:meth:`_Context.windows`),
+    holding that window's load blocks only (:func:`strategy_blocks`): every evaluation of a
+    segment reads the blocks of its own cells, so the rows are those of the blocks of the
+    whole route, in the same order.
+    """
     ctx = _context(plan, cases)
     dmg_cfg = plan.config.damage
     wander = _wanders(dmg_cfg)[0]
+    seeds = sorted({seed for _, seed, _ in _strategy_runs(cases, strategy)})
+    models = [_ModelRows(ctx, strategy, model, wander) for model in dmg_cfg.models]
+    per_seed = ([(seed, _RouteValues(ctx, strategy, dmg_cfg.headline, wander, seed))
+                 for seed in seeds] if len(seeds) > 1 else [])
+    sens = _sensitivity(ctx, wander) if strategy == "passive" else []
+    for segs, window in ctx.windows():
+        blocks = one = None  # the last window's blocks go before this one's are read
+        blocks = strategy_blocks(cases, strategy, plan.pattern_passes, window)
+        one = {seed: {side: blocks_of_seeds(blocks[side], [seed], plan.pattern_passes)
+                      for side in SIDES} for seed, _ in per_seed}
+        for i in segs:
+            for rows in models:
+                rows.add(i, blocks)
+            for seed, rv in per_seed:
+                rv.add(i, one[seed])
+            for _, rv in sens:
+                rv.add(i, blocks)
     out: dict[str, list] = {k: [] for k in PARTS}
-    blocks = strategy_blocks(cases, strategy, plan.pattern_passes)
-    seeds = sorted(set(blocks[SIDES[0]].seed))
-    for model in dmg_cfg.models:
-        ctx.model_rows(out, strategy, model, wander, blocks)
-    if len(seeds) > 1:
-        for seed in seeds:
-            one = {side: blocks_of_seeds(blocks[side], [seed], plan.pattern_passes)
-                   for side in SIDES}
-            out["rankings"] += ctx.route_values(strategy, dmg_cfg.headline, wander, one,
-                                                seed=seed, stride=COARSE_STRIDE)
+    for rows in models:
+        rows.close(out)
+    if per_seed:
+        for _, rv in per_seed:
+            out["rankings"] += rv.rows()
     else:  # one trip: its value is the all-trips value
         out["rankings"] += [dict(r, seed=seeds[0]) for r in out["rankings"]
                             if r["seed"] == -1 and r["damage_model"] == dmg_cfg.headline]
-    if strategy == "passive":
-        out["sensitivity"] += ctx.sensitivity(blocks, wander)
+    out["sensitivity"] += _sensitivity_rows(ctx, sens)
     out["esal"] = [dict(strategy=k[0], segment_id=k[1], horizon_years=k[2], esal=v)
                    for k, v in ctx.esal.items()]
     return out
@@ -629,15 +670,20 @@ def strategy_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, lis
 
 def wander_damage(plan, strategy: str, cases: Sequence[dict]) -> dict[str, list]:
     """The headline model for one strategy with human-driven wander (the comparison), at
-    :data:`COARSE_STRIDE` cells."""
+    :data:`COARSE_STRIDE` cells, a window of segments at a time (as :func:`strategy_damage`)."""
     ctx = _context(plan, cases)
     dmg_cfg = plan.config.damage
     out: dict[str, list] = {k: [] for k in PARTS}
     wanders = _wanders(dmg_cfg)
     if len(wanders) < 2:
         return out
-    blocks = strategy_blocks(cases, strategy, plan.pattern_passes)
-    ctx.model_rows(out, strategy, dmg_cfg.headline, wanders[1], blocks, stride=COARSE_STRIDE)
+    rows = _ModelRows(ctx, strategy, dmg_cfg.headline, wanders[1], stride=COARSE_STRIDE)
+    for segs, window in ctx.windows():
+        blocks = None
+        blocks = strategy_blocks(cases, strategy, plan.pattern_passes, window)
+        for i in segs:
+            rows.add(i, blocks)
+    rows.close(out)
     return out
 
 
@@ -827,6 +873,12 @@ def column_frame(chunks: Sequence[dict], dtypes: dict) -> pd.DataFrame:
                         copy=False)
 
 
+WINDOW_CELLS = 4096
+"""The cells of the segments a damage part evaluates together (:meth:`_Context.windows`; a
+longer segment is one window): the part holds the load blocks of one window at a time. On an
+18 km route at 1 m, a strategy's 60 runs as blocks of the whole route take 104 MB (float32
+loads and speeds, 360 axle runs a wheel path, 18 000 cells); of a window, 24 MB at most."""
+
 COARSE_STRIDE = 5
 """Every 5th cell (5 m at 1 m resolution) for the wander comparison, the per-seed ranking and
 the sensitivity: they compare strategies and cases, not locate hot spots."""
@@ -905,138 +957,190 @@ class _Context:
                                cells, self.cfg.vehicle, wander, load_factor)
                 for side in SIDES}
 
-    def model_rows(self, out, strat, model, wander, blocks, stride=1):
-        levels_rut = self.cfg.damage.rut_levels_mm
-        route: dict[tuple[str, int], list] = {}
-        route_ok: dict[tuple[str, int], bool] = {}
-        units: dict[str, str] = {}
+    def windows(self):
+        """The segments in windows of at most :data:`WINDOW_CELLS` cells, each a run of
+        consecutive segments (one at least, however long): (segment indices, (first cell,
+        end cell)) per window. A damage part holds the load blocks of one window at a time."""
+        groups, segs, lo, hi = [], [], None, None
+        for i in range(len(self.cfg.segments)):
+            c = self.cells(i)
+            a, b = (int(c[0]), int(c[-1]) + 1) if c.size else (None, None)
+            if segs and a is not None and lo is not None and (
+                    max(hi, b) - min(lo, a) > WINDOW_CELLS):
+                groups.append((segs, (lo, hi)))
+                segs, lo, hi = [], None, None
+            segs.append(i)
+            if a is not None:
+                lo, hi = (a, b) if lo is None else (min(lo, a), max(hi, b))
+        if segs:
+            groups.append((segs, (lo, hi) if lo is not None else (0, 0)))
+        return groups
+
+
+class _ModelRows:
+    """One model's rows along both wheel paths (damage, hot spots, interventions, all-trips
+    route values, the paper model's locations), gathered segment by segment (:meth:`add`)
+    and handed over by :meth:`close` in the order of the segments."""
+
+    def __init__(self, ctx: _Context, strat: str, model: str, wander: float, stride: int = 1):
+        self.ctx, self.strat, self.model, self.wander, self.stride = (ctx, strat, model,
+                                                                      wander, stride)
+        self.out: dict[str, list] = {k: [] for k in PARTS}
+        self.route: dict[tuple[str, int], list] = {}
+        self.route_ok: dict[tuple[str, int], bool] = {}
+        self.units: dict[str, str] = {}
+        self.hot = ColumnChunks(HOTSPOT_DTYPES)
+
+    def add(self, i: int, blocks: dict[str, Blocks]) -> None:
+        """Segment ``i``'s rows, from ``blocks`` (both sides; holding the segment's cells)."""
+        ctx, out, strat, model, wander = self.ctx, self.out, self.strat, self.model, self.wander
+        route, route_ok, units = self.route, self.route_ok, self.units
+        seg = ctx.cfg.segments[i]
+        levels_rut = ctx.cfg.damage.rut_levels_mm
         reps = blocks[SIDES[0]].repetitions
-        hot = ColumnChunks(HOTSPOT_DTYPES)
-        for i, seg in enumerate(self.cfg.segments):
-            ev = self.evaluate(model, i, blocks, wander, stride=stride)
-            e0 = ev[SIDES[0]]
-            head, unit_head = e0.headline, e0.units[e0.headline]
-            units[head] = unit_head
-            cells = self.cells(i, stride)
-            x = self.chain[cells]
-            axle_load = sum(blocks[s].loads(cells) for s in SIDES)
-            stats = {}
-            for distress in e0.values:
-                vals, side_idx, valid = _worse_path(ev, distress)
-                stats[distress] = (vals, side_idx, valid)
-            h_vals, h_side, h_valid = stats[head]
-            for y in self.horizons:
-                k = self.k[y]
-                ok = bool(h_valid[k].all())
-                h_mean = segment_stats(h_vals[k], x, seg.chainage_start_m, seg.chainage_end_m)
-                route.setdefault((head, y), []).append(h_mean[1])
-                route_ok[(head, y)] = route_ok.get((head, y), True) and ok
-                seg_esal = esal(axle_load, reps[k])
-                if stride == 1:
-                    self.esal[(strat, seg.id, y)] = seg_esal
-                if model == "paper":
-                    out["paper_locations"].append(dict(
-                        strategy=strat, segment_id=seg.id, horizon_years=y, p95=h_mean[1],
-                        max=h_mean[2], at=h_mean[3], side=_side_at(h_side[k], x, h_mean[3])))
-                    continue
-                rut = h_mean[0] if head in RUT_DISTRESSES else math.nan
-                for distress, (vals, side_idx, valid) in stats.items():
-                    mean, p95, mx, at = segment_stats(vals[k], x, seg.chainage_start_m,
-                                                      seg.chainage_end_m)
-                    okd = bool(valid[k].all())
-                    out["damage"].append(dict(
-                        strategy=strat, segment_id=seg.id, chainage_start_m=seg.chainage_start_m,
-                        chainage_end_m=seg.chainage_end_m, horizon_years=y,
-                        passes=int(round(self.total[y])), static_load_kn=math.nan,
-                        dynamic_load_kn=math.nan, sigma_v_kpa=math.nan, delta_p_mm=rut,
-                        reduction_vs_passive_pct=math.nan, valid=okd, damage_model=model,
-                        distress=distress, value=mean, unit=e0.units[distress],
-                        delta_p_p95_mm=p95, delta_p_max_mm=mx, hotspot_chainage_m=at,
-                        hotspot_wheel_path=_side_at(side_idx[k], x, at),
-                        axle_passes=int(round(self.total[y])) * self.n_axles, esal=seg_esal,
-                        wander_sd_m=float(wander),
-                        validity_note="" if okd else e0.notes[distress]))
-                for side in SIDES:
-                    e = ev[side]
-                    hot.add(len(x), strategy=strat, damage_model=model, distress=head,
-                            horizon_years=y, wander_sd_m=float(wander), wheel_path=side,
-                            segment_id=seg.id, chainage_m=x, value=e.values[head][k],
-                            unit=unit_head, valid=e.valid[head][k])
-            levels = (levels_rut if head in RUT_DISTRESSES else
-                      ((self.cfg.damage.cracking_level_pct,) if head == "cracking" else ()))
-            if head == "fatigue_damage" and "cracking" in stats:
-                head_i, levels = "cracking", (self.cfg.damage.cracking_level_pct,)
+        ev = ctx.evaluate(model, i, blocks, wander, stride=self.stride)
+        e0 = ev[SIDES[0]]
+        head, unit_head = e0.headline, e0.units[e0.headline]
+        units[head] = unit_head
+        cells = ctx.cells(i, self.stride)
+        x = ctx.chain[cells]
+        axle_load = sum(blocks[s].loads(cells) for s in SIDES)
+        stats = {}
+        for distress in e0.values:
+            vals, side_idx, valid = _worse_path(ev, distress)
+            stats[distress] = (vals, side_idx, valid)
+        h_vals, h_side, h_valid = stats[head]
+        for y in ctx.horizons:
+            k = ctx.k[y]
+            ok = bool(h_valid[k].all())
+            h_mean = segment_stats(h_vals[k], x, seg.chainage_start_m, seg.chainage_end_m)
+            route.setdefault((head, y), []).append(h_mean[1])
+            route_ok[(head, y)] = route_ok.get((head, y), True) and ok
+            seg_esal = esal(axle_load, reps[k])
+            if self.stride == 1:
+                ctx.esal[(strat, seg.id, y)] = seg_esal
+            if model == "paper":
+                out["paper_locations"].append(dict(
+                    strategy=strat, segment_id=seg.id, horizon_years=y, p95=h_mean[1],
+                    max=h_mean[2], at=h_mean[3], side=_side_at(h_side[k], x, h_mean[3])))
+                continue
+            rut = h_mean[0] if head in RUT_DISTRESSES else math.nan
+            for distress, (vals, side_idx, valid) in stats.items():
+                mean, p95, mx, at = segment_stats(vals[k], x, seg.chainage_start_m,
+                                                  seg.chainage_end_m)
+                okd = bool(valid[k].all())
+                out["damage"].append(dict(
+                    strategy=strat, segment_id=seg.id, chainage_start_m=seg.chainage_start_m,
+                    chainage_end_m=seg.chainage_end_m, horizon_years=y,
+                    passes=int(round(ctx.total[y])), static_load_kn=math.nan,
+                    dynamic_load_kn=math.nan, sigma_v_kpa=math.nan, delta_p_mm=rut,
+                    reduction_vs_passive_pct=math.nan, valid=okd, damage_model=model,
+                    distress=distress, value=mean, unit=e0.units[distress],
+                    delta_p_p95_mm=p95, delta_p_max_mm=mx, hotspot_chainage_m=at,
+                    hotspot_wheel_path=_side_at(side_idx[k], x, at),
+                    axle_passes=int(round(ctx.total[y])) * ctx.n_axles, esal=seg_esal,
+                    wander_sd_m=float(wander),
+                    validity_note="" if okd else e0.notes[distress]))
+            for side in SIDES:
+                e = ev[side]
+                self.hot.add(len(x), strategy=strat, damage_model=model, distress=head,
+                             horizon_years=y, wander_sd_m=float(wander), wheel_path=side,
+                             segment_id=seg.id, chainage_m=x, value=e.values[head][k],
+                             unit=unit_head, valid=e.valid[head][k])
+        levels = (levels_rut if head in RUT_DISTRESSES else
+                  ((ctx.cfg.damage.cracking_level_pct,) if head == "cracking" else ()))
+        if head == "fatigue_damage" and "cracking" in stats:
+            head_i, levels = "cracking", (ctx.cfg.damage.cracking_level_pct,)
+        else:
+            head_i = head
+        i_vals, _, i_valid = stats[head_i]
+        p95 = np.array([segment_stats(i_vals[k], x, seg.chainage_start_m,
+                                      seg.chainage_end_m)[1]
+                        for k in range(len(ctx.horizons))])
+        for level in levels:
+            yr = year_reaching(ctx.horizons, p95, level)
+            # valid up to the first horizon at or after the year (all of them if not reached)
+            upto = (len(ctx.horizons) if math.isnan(yr) else
+                    1 + int(np.searchsorted(ctx.horizons, yr - 1e-9)))
+            ok = bool(i_valid[:upto].all())
+            if not ok:
+                note = f"outside calibration: {e0.notes[head_i]}"
+            elif math.isnan(yr):
+                note = f"not reached within {ctx.horizons[-1]} years"
             else:
-                head_i = head
-            i_vals, _, i_valid = stats[head_i]
-            p95 = np.array([segment_stats(i_vals[k], x, seg.chainage_start_m,
-                                          seg.chainage_end_m)[1]
-                            for k in range(len(self.horizons))])
-            for level in levels:
-                yr = year_reaching(self.horizons, p95, level)
-                # valid up to the first horizon at or after the year (all of them if not reached)
-                upto = (len(self.horizons) if math.isnan(yr) else
-                        1 + int(np.searchsorted(self.horizons, yr - 1e-9)))
-                ok = bool(i_valid[:upto].all())
-                if not ok:
-                    note = f"outside calibration: {e0.notes[head_i]}"
-                elif math.isnan(yr):
-                    note = f"not reached within {self.horizons[-1]} years"
-                else:
-                    note = ""
-                out["interventions"].append(dict(
-                    strategy=strat, damage_model=model, distress=head_i, segment_id=seg.id,
-                    wander_sd_m=float(wander), level=float(level), unit=e0.units[head_i],
-                    year=yr if ok else math.nan, valid=ok, note=note))
-        for (head, y), vals in route.items():
-            out["rankings"].append(dict(
-                strategy=strat, damage_model=model, distress=head, horizon_years=y,
-                wander_sd_m=float(wander), seed=-1, route_value=float(np.nanmax(vals)),
-                unit=units[head], valid=route_ok[(head, y)]))
-        if model != "paper":
-            out["hotspots"].append(hot.columns())
+                note = ""
+            out["interventions"].append(dict(
+                strategy=strat, damage_model=model, distress=head_i, segment_id=seg.id,
+                wander_sd_m=float(wander), level=float(level), unit=e0.units[head_i],
+                year=yr if ok else math.nan, valid=ok, note=note))
 
-    def route_values(self, strat, model, wander, blocks, seed, load_factor=1.0,
-                     subgrade_factor=1.0, stride=COARSE_STRIDE):
-        """Worst segment p95 of the model's headline distress (per distress: rut on flexible,
-        fatigue on concrete segments) at every horizon."""
-        route: dict[tuple[str, int], list] = {}
-        ok: dict[tuple[str, int], bool] = {}
-        units: dict[str, str] = {}
-        for i, seg in enumerate(self.cfg.segments):
-            st = self.cfg.structure_of(seg)
-            if st is not None and subgrade_factor != 1.0:
-                st = _scaled_subgrade(st, subgrade_factor)
-            ev = self.evaluate(model, i, blocks, wander, load_factor, structure=st,
-                               stride=stride)
-            head = ev[SIDES[0]].headline
-            units[head] = ev[SIDES[0]].units[head]
-            vals, _, valid = _worse_path(ev, head)
-            x = self.chain[self.cells(i, stride)]
-            for y in self.horizons:
-                k = self.k[y]
-                route.setdefault((head, y), []).append(
-                    segment_stats(vals[k], x, seg.chainage_start_m, seg.chainage_end_m)[1])
-                ok[(head, y)] = ok.get((head, y), True) and bool(valid[k].all())
-        return [dict(strategy=strat, damage_model=model, distress=head, horizon_years=y,
-                     wander_sd_m=float(wander), seed=int(seed),
-                     route_value=float(np.nanmax(v)), unit=units[head], valid=ok[(head, y)])
-                for (head, y), v in route.items()]
+    def close(self, out: dict[str, list]) -> None:
+        """Append the rows to ``out`` (lists by :data:`PARTS`), the route values last."""
+        for (head, y), vals in self.route.items():
+            self.out["rankings"].append(dict(
+                strategy=self.strat, damage_model=self.model, distress=head, horizon_years=y,
+                wander_sd_m=float(self.wander), seed=-1, route_value=float(np.nanmax(vals)),
+                unit=self.units[head], valid=self.route_ok[(head, y)]))
+        if self.model != "paper":
+            self.out["hotspots"].append(self.hot.columns())
+        for k, rows in self.out.items():
+            out[k] += rows
 
-    def sensitivity(self, blocks, wander):
-        model = self.cfg.damage.headline
-        longest = max(self.horizons)
-        rows = []
-        for case, lf, sf in SENSITIVITY_CASES:
-            if sf != 1.0 and model == "paper":
-                continue  # the paper's model has no subgrade modulus
-            for r in self.route_values("passive", model, wander, blocks, -1, lf, sf):
-                if r["horizon_years"] == longest:
-                    rows.append(dict(case=case, strategy="passive", damage_model=model,
-                                     distress=r["distress"], horizon_years=longest,
-                                     route_value=r["route_value"], unit=r["unit"],
-                                     valid=r["valid"]))
-        return rows
+
+class _RouteValues:
+    """Worst segment p95 of a model's headline distress (per distress: rut on flexible,
+    fatigue on concrete segments) at every horizon, gathered segment by segment."""
+
+    def __init__(self, ctx: _Context, strat: str, model: str, wander: float, seed: int,
+                 load_factor: float = 1.0, subgrade_factor: float = 1.0,
+                 stride: int = COARSE_STRIDE):
+        self.ctx, self.strat, self.model, self.wander, self.seed = (ctx, strat, model, wander,
+                                                                    seed)
+        self.load_factor, self.subgrade_factor, self.stride = load_factor, subgrade_factor, stride
+        self.route: dict[tuple[str, int], list] = {}
+        self.ok: dict[tuple[str, int], bool] = {}
+        self.units: dict[str, str] = {}
+
+    def add(self, i: int, blocks: dict[str, Blocks]) -> None:
+        ctx = self.ctx
+        seg = ctx.cfg.segments[i]
+        st = ctx.cfg.structure_of(seg)
+        if st is not None and self.subgrade_factor != 1.0:
+            st = _scaled_subgrade(st, self.subgrade_factor)
+        ev = ctx.evaluate(self.model, i, blocks, self.wander, self.load_factor, structure=st,
+                          stride=self.stride)
+        head = ev[SIDES[0]].headline
+        self.units[head] = ev[SIDES[0]].units[head]
+        vals, _, valid = _worse_path(ev, head)
+        x = ctx.chain[ctx.cells(i, self.stride)]
+        for y in ctx.horizons:
+            k = ctx.k[y]
+            self.route.setdefault((head, y), []).append(
+                segment_stats(vals[k], x, seg.chainage_start_m, seg.chainage_end_m)[1])
+            self.ok[(head, y)] = self.ok.get((head, y), True) and bool(valid[k].all())
+
+    def rows(self) -> list[dict]:
+        return [dict(strategy=self.strat, damage_model=self.model, distress=head,
+                     horizon_years=y, wander_sd_m=float(self.wander), seed=int(self.seed),
+                     route_value=float(np.nanmax(v)), unit=self.units[head],
+                     valid=self.ok[(head, y)])
+                for (head, y), v in self.route.items()]
+
+
+def _sensitivity(ctx: _Context, wander: float) -> list[tuple[str, _RouteValues]]:
+    """The passive route values of the sensitivity cases (:data:`SENSITIVITY_CASES`)."""
+    model = ctx.cfg.damage.headline
+    return [(case, _RouteValues(ctx, "passive", model, wander, -1, lf, sf))
+            for case, lf, sf in SENSITIVITY_CASES
+            if not (sf != 1.0 and model == "paper")]  # the paper's model: no subgrade modulus
+
+
+def _sensitivity_rows(ctx: _Context, cases: Sequence[tuple[str, _RouteValues]]) -> list[dict]:
+    longest = max(ctx.horizons)
+    return [dict(case=case, strategy="passive", damage_model=rv.model, distress=r["distress"],
+                 horizon_years=longest, route_value=r["route_value"], unit=r["unit"],
+                 valid=r["valid"])
+            for case, rv in cases for r in rv.rows() if r["horizon_years"] == longest]
 
 
 def _scaled_subgrade(structure, factor: float):

@@ -487,3 +487,100 @@ def test_strategy_blocks_read_the_runs_one_at_a_time_into_the_same_blocks(tmp_pa
         assert g.wheel_load_n.dtype == np.float32
     with pytest.raises(ValueError, match="no vehicle runs of strategy 'c'"):
         damage.strategy_blocks(cases, "c", passes)
+
+
+def _windowed_plan():
+    """The demo's vehicle and four of its structures (two asphalt, a weak subgrade, concrete)
+    on four segments of 30 m, the last after a 10 m gap; two patterns, passive and sh."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from pipeline.config import load_route
+
+    from .conftest import DEMO
+
+    cfg = load_route(DEMO)
+    by_id = {s.id: s for s in cfg.segments}
+    segs = tuple(dataclasses.replace(by_id[i], chainage_start_m=a, chainage_end_m=a + 30.0)
+                 for i, a in (("S02", 0.0), ("S03", 30.0), ("S05", 60.0), ("S06", 100.0)))
+    c = SimpleNamespace(segments=segs, vehicle=cfg.vehicle, structure_of=cfg.structure_of,
+                        damage=cfg.damage)
+    passes = pd.DataFrame({"pattern": ["p", "p", "q", "q"], "horizon_years": [1, 10, 1, 10],
+                           "passes": [30_000.0, 300_000.0, 20_000.0, 200_000.0]})
+    return SimpleNamespace(config=c, strategies=("passive", "sh"), years=(1, 10),
+                           pattern_passes=passes)
+
+
+def _windowed_cases(plan, cells=130):
+    rng = np.random.default_rng(11)
+    names = ("car1.axle1.left", "car1.axle1.right", "car1.axle2.left", "car1.axle2.right")
+    out = []
+    for strategy, mean in (("passive", 62e3), ("sh", 60e3)):
+        for pattern in ("p", "q"):
+            for seed in range(3):
+                f = rng.normal(mean, 6e3, (4, cells)).astype(np.float32)
+                v = rng.uniform(1.0, 15.0, (2, cells)).astype(np.float32)
+                pl = damage.PathLoads(0.0, 1.0, names, f, v, np.ones((2, cells), bool),
+                                      (0, 0, 1, 1))
+                wl = pd.DataFrame([dict(pattern=pattern, strategy=strategy, seed=seed,
+                                        segment_id=s.id, wheel=w, static_load_kn=mean / 1e3,
+                                        rms_dynamic_load_kn=2.0 + seed, max_dynamic_load_kn=9.0,
+                                        dlc=0.05)
+                                   for s in plan.config.segments for w in names])
+                out.append({"tag": {"pattern": pattern, "strategy": strategy, "seed": seed},
+                            "path_loads": pl, "wheel_loads": wl})
+    return out
+
+
+def test_a_part_evaluated_a_window_of_segments_at_a_time_gives_the_whole_routes_rows(
+        monkeypatch):
+    """A damage part holds the load blocks of a window of segments at a time
+    (:data:`pipeline.damage.WINDOW_CELLS`): every frame of the stage (every model, the hot
+    spots, the per-trip rankings, the sensitivity, the wander comparison) is the same to the
+    bit as with the whole route's blocks at once, and the blocks hold only their window's
+    cells."""
+    plan = _windowed_plan()
+    windows = []
+    real = damage._filled_blocks
+
+    def recording(runs, sides, passes, window=None):
+        out = real(runs, sides, passes, window)
+        b = out[sides[0]]
+        windows.append((window, b.first_cell, b.wheel_load_n.shape[1]))
+        return out
+
+    monkeypatch.setattr(damage, "_filled_blocks", recording)
+    got = {}
+    for cells in (10**9, 70, 1):
+        monkeypatch.setattr(damage, "WINDOW_CELLS", cells)
+        windows.clear()
+        got[cells] = damage.route_damage(plan, _windowed_cases(plan))
+        # each part (2 guided, at least one wander) reads the same windows, in order
+        expected = {10**9: [(0, 130)], 70: [(0, 60), (60, 130)],
+                    1: [(0, 30), (30, 60), (60, 90), (100, 130)]}[cells]
+        n_parts = len(windows) // len(expected)
+        assert n_parts >= 3 and [w for w, _, _ in windows] == expected * n_parts
+        assert all(w == (first, first + n) for w, first, n in windows)
+    want = got[10**9]
+    assert (want["damage"]["wander_sd_m"] > 0).any() and not want["sensitivity"].empty
+    assert set(want["rankings"]["seed"]) == {-1, 0, 1, 2}
+    for cells in (70, 1):
+        for name in want:
+            pd.testing.assert_frame_equal(got[cells][name], want[name], check_exact=True)
+
+
+def test_blocks_refuse_cells_outside_their_window():
+    names = ("car1.axle1.left", "car1.axle1.right")
+    pl = damage.PathLoads(0.0, 1.0, names, np.arange(20, dtype=np.float32).reshape(2, 10),
+                          np.ones((2, 10), np.float32), np.ones((2, 10), bool))
+    passes = pd.DataFrame({"pattern": ["p"], "horizon_years": [1], "passes": [1e3]})
+    b = damage._filled_blocks([("p", 0, pl)], ("left",), passes, (4, 7))["left"]
+    assert b.first_cell == 4 and b.wheel_load_n.shape == (1, 3)
+    np.testing.assert_array_equal(b.loads(np.array([4, 6])), [[4.0, 6.0]])
+    for bad in ([3, 4], [6, 7]):
+        with pytest.raises(IndexError, match="holds? cells 4..6"):
+            b.loads(np.array(bad))
+    with pytest.raises(TypeError, match="indices"):
+        b.loads(np.ones(3, bool))
+    with pytest.raises(ValueError, match=r"window \(8, 12\) is not within the runs' 10 cells"):
+        damage._filled_blocks([("p", 0, pl)], ("left",), passes, (8, 12))
