@@ -1256,13 +1256,19 @@ def _jpcp(ctx: _Context, coef) -> LocationDamage:
     )
 
 
-def _eq5_step(delta, stress_kpa, n, model: pavement.PavementModel):
-    """One equivalent-passes step of eq 5 (as pavement.accumulate_deformation_mm)."""
-    start = pavement.equivalent_passes(delta, np.broadcast_to(stress_kpa, delta.shape), model)
-    start = np.asarray(start, dtype=float)
-    fin = np.isfinite(start)
-    new = pavement.permanent_deformation_mm(np.where(fin, start, 0.0) + n, stress_kpa, model)
-    return np.where(fin, new, delta)
+def _eq5_rate(stress_kpa: np.ndarray, model: pavement.PavementModel) -> np.ndarray:
+    """What one pass at ``stress_kpa`` [kPa] (>= 0) adds to delta_p^(1/n_exp) under eq 5's
+    strain hardening: (k (exp(B sigma) - 1))^(1/n_exp) [mm^(1/n_exp)].
+
+    Eq 5 separates into g(sigma) N^n_exp, so the equivalent-passes rule (for each block, the
+    passes at its stress that give the current delta_p, then eq 5 at those plus the block's)
+    telescopes: delta_p^(1/n_exp) grows by N_i g(sigma_i)^(1/n_exp) per block, and after all
+    blocks delta_p = [sum_i N_i g(sigma_i)^(1/n_exp)]^n_exp
+    (:func:`models.pavement.accumulate_deformation_mm`, which steps through the blocks, gives
+    the same to round-off). A zero stress adds nothing, as the rule's infinite equivalent
+    passes do.
+    """
+    return (model.k_deformation * np.expm1(model.b * stress_kpa)) ** (1.0 / model.n_exponent)
 
 
 def _range_ok(model: pavement.PavementModel, stress_kpa, used, delta):
@@ -1279,7 +1285,9 @@ def _paper_layered(ctx: _Context, coef) -> LocationDamage:
     targets = ([("granular", coef.granular)] if has_gran else []) + [("subgrade", coef.subgrade)]
     n_e, n_h, n_loc = len(ctx.positions), ctx.reps.shape[0], ctx.p.shape[1]
     n_b = ctx.p.shape[0]
-    delta = np.zeros((len(targets), n_e, n_h, n_loc))
+    # eq 5 by strain hardening, block by block in its closed form (:func:`_eq5_rate`): the sum
+    # of each block's passes times its rate, per target layer, lateral position and horizon
+    root = np.zeros((len(targets), n_e, n_h, n_loc))
     centre_stress = np.zeros((len(targets), n_e, n_b, n_loc))
     j_centre = [_wander_weights(ctx.table.offsets_m, e, 0.0)[0][0] for e in ctx.positions]
     for b, resp in ctx.blocks():
@@ -1290,7 +1298,8 @@ def _paper_layered(ctx: _Context, coef) -> LocationDamage:
                 n = (ctx.reps[:, b] * w)[:, None]
                 for t, (_, model) in enumerate(targets):
                     s = np.maximum(resp[j][:, t] / 1000.0, 0.0)
-                    delta[t, ie] = _eq5_step(delta[t, ie], s, n, model)
+                    root[t, ie] += n * _eq5_rate(s, model)[None, :]
+    delta = np.stack([root[t] ** model.n_exponent for t, (_, model) in enumerate(targets)])
     used = np.any(ctx.reps > 0, axis=0)
     out, lateral = {}, None
     for t, (label, model) in enumerate(targets):
@@ -1315,10 +1324,9 @@ def _paper_layered(ctx: _Context, coef) -> LocationDamage:
 def _paper(p, reps, coef, sd) -> LocationDamage:
     model = coef or pavement.PavementModel.from_paper()
     stress = np.asarray(pavement.axle_stress_kpa(2.0 * p / 1000.0, model))  # [n_b, n_loc]
-    n_h, n_loc = reps.shape[0], p.shape[1]
-    delta = np.zeros((n_h, n_loc))
-    for b in range(p.shape[0]):
-        delta = _eq5_step(delta, stress[b], reps[:, b][:, None], model)
+    # eq 5 by strain hardening over the blocks, in its closed form (:func:`_eq5_rate`); the
+    # passes' sum over blocks as einsum: the same sums on any core count
+    delta = np.einsum("hb,bl->hl", reps, _eq5_rate(stress, model)) ** model.n_exponent
     used = np.any(reps > 0, axis=0)
     ok = _range_ok(model, stress, used, delta)
     note = (f"eq 5 calibrated for {model.stress_range_kpa[0]:g}-{model.stress_range_kpa[1]:g} "
@@ -1328,7 +1336,7 @@ def _paper(p, reps, coef, sd) -> LocationDamage:
     return LocationDamage(
         "paper", "permanent_deformation",
         {"permanent_deformation": DistressArray("permanent_deformation", delta, "mm", ok, note)},
-        np.zeros((n_h, n_loc)), sd, model,
+        np.zeros(delta.shape), sd, model,
     )
 
 

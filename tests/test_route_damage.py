@@ -102,6 +102,34 @@ def test_uniform_loads_equal_single_location_distress(model, structure, pairs):
             assert np.ptp(got) == 0.0  # identical loads give identical locations
 
 
+def test_eq5_strain_hardening_in_closed_form_equals_the_block_by_block_rule():
+    """The route models accumulate eq 5 over the blocks in its closed form
+    (route_damage._eq5_rate); pavement.accumulate_deformation_mm steps through the blocks
+    (equivalent passes, then eq 5): the same deformation to round-off, for blocks of
+    different loads at each location, a zero-pass block and a horizon without passes.
+    paper-layered against the single-location model's own block-by-block accumulation, at
+    the tables' interpolation tolerance."""
+    rng = np.random.default_rng(3)
+    p = rng.uniform(45e3, 80e3, (5, 6))
+    reps = np.array([[1e5, 0.0, 3e4, 2e5, 7e4], [0.0] * 5, [1e6, 5e5, 0.0, 2e6, 9e5]])
+    model = pavement.PavementModel.from_paper()
+    got = rd.location_damage("paper", None, p, reps, pressure_pa=Q)["permanent_deformation"]
+    for k in range(p.shape[1]):
+        stress = pavement.axle_stress_kpa(2.0 * p[:, k] / 1000.0, model)
+        for h in range(reps.shape[0]):
+            want = pavement.accumulate_deformation_mm(zip(reps[h], stress), model).delta_p_mm
+            assert got.values[h, k] == pytest.approx(want, rel=1e-12, abs=0.0)
+    assert np.all(got.values[1] == 0.0)
+    pl = rd.location_damage("paper-layered", FLEX, p[:3, :2], reps[[0, 2], :3], pressure_pa=Q)
+    for k in range(2):
+        for h, hr in enumerate((0, 2)):
+            ref = distress.evaluate("paper-layered", FLEX, [
+                distress.LoadBlock(p[b, k], Q, float(reps[hr, b])) for b in range(3)]).values
+            for name in ("delta_granular", "delta_subgrade"):
+                assert pl[name].values[h, k] == pytest.approx(1000.0 * ref[name + "_m"],
+                                                             rel=1e-3)
+
+
 def test_result_api_units_and_headline():
     r = run("mepdg", FLEX)
     assert r.model == "mepdg" and r.headline == "total_rut"
