@@ -1268,7 +1268,9 @@ def _eq5_rate(stress_kpa: np.ndarray, model: pavement.PavementModel) -> np.ndarr
     the same to round-off). A zero stress adds nothing, as the rule's infinite equivalent
     passes do.
     """
-    return (model.k_deformation * np.expm1(model.b * stress_kpa)) ** (1.0 / model.n_exponent)
+    # g(sigma) is eq 5 at one pass
+    g = pavement.permanent_deformation_mm(1.0, stress_kpa, model)
+    return np.asarray(g, dtype=float) ** (1.0 / model.n_exponent)
 
 
 def _range_ok(model: pavement.PavementModel, stress_kpa, used, delta):
@@ -1291,14 +1293,16 @@ def _paper_layered(ctx: _Context, coef) -> LocationDamage:
     centre_stress = np.zeros((len(targets), n_e, n_b, n_loc))
     j_centre = [_wander_weights(ctx.table.offsets_m, e, 0.0)[0][0] for e in ctx.positions]
     for b, resp in ctx.blocks():
+        rate = {}  # (offset, layer): this block's rate there, shared by the positions
         for ie, weights in enumerate(ctx.weights):
             for t in range(len(targets)):
                 centre_stress[t, ie, b] = resp[j_centre[ie]][:, t] / 1000.0
             for j, w in weights:
                 n = (ctx.reps[:, b] * w)[:, None]
                 for t, (_, model) in enumerate(targets):
-                    s = np.maximum(resp[j][:, t] / 1000.0, 0.0)
-                    root[t, ie] += n * _eq5_rate(s, model)[None, :]
+                    if (j, t) not in rate:
+                        rate[j, t] = _eq5_rate(np.maximum(resp[j][:, t] / 1000.0, 0.0), model)
+                    root[t, ie] += n * rate[j, t][None, :]
     delta = np.stack([root[t] ** model.n_exponent for t, (_, model) in enumerate(targets)])
     used = np.any(ctx.reps > 0, axis=0)
     out, lateral = {}, None
