@@ -100,7 +100,8 @@ def main(argv=None):
     results = {}
     for label, kw in (("RK4, every series kept", {}),
                       ("RK4, in-loop sums, floor only", lean),
-                      ("RK2, in-loop sums, floor only (route)", {**lean, "integrator": "rk2"})):
+                      ("RK2, in-loop sums, floor only", {**lean, "integrator": "rk2"}),
+                      ("AB2, in-loop sums, floor only (route)", {**lean, "integrator": "ab2"})):
         el = np.inf
         for _ in range(args.repeats):
             t0 = time.perf_counter()
@@ -118,34 +119,44 @@ def main(argv=None):
     left_s, right_s = road.two_tracks(float(stops.chainage[-1]) + 60.0, 0.05, "B", seed=2)
     standing = float(np.mean(stops.speed == 0.0))
     print(f"a trip with stops ({trip_s:.0f} s: 700 m between stops, 50 km/h, 1.0 / 1.2 m/s^2, "
-          f"{STOP_DWELL_S:g} s dwell; standing {100 * standing:.0f} % of the time), RK2, in-loop "
-          "sums, floor only:")
+          f"{STOP_DWELL_S:g} s dwell; standing {100 * standing:.0f} % of the time), in-loop "
+          "sums, floor only; x real time, integrated throughout / held at rest:")
     grid_s = train.LoadGrid(float(stops.chainage[-1]) + 35.0, 0.5, ((0.0, 700.0),))
+    print(f"  {'strategy':20s} {'RK2':>13s} {'AB2 (route)':>13s}  AB2 / RK2 held")
     for s in control.STRATEGIES:
         el = {}
-        for hold in (False, True):
-            el[hold] = np.inf
-            for _ in range(args.repeats):
+        # interleaved, so that a neighbour's burst of load costs every variant one run
+        for _ in range(args.repeats):
+            for key in (("rk2", False), ("rk2", True), ("ab2", False), ("ab2", True)):
                 t0 = time.perf_counter()
                 train.simulate(params, s, left_s, right_s, stops, dt, output_every=5,
-                               load_grid=grid_s, series=False, integrator="rk2",
-                               hold_at_rest=hold)
-                el[hold] = min(el[hold], time.perf_counter() - t0)
-        print(f"  {s:20s} integrated throughout {trip_s / el[False]:5.0f} x real time, "
-              f"held at rest (route) {trip_s / el[True]:5.0f} x ({el[False] / el[True]:.2f} x)")
-    # accuracy of the route's integrator against RK4 on this case, per strategy
-    print("RK2 against RK4 (max over wheels / floor points of the relative rms difference):")
+                               load_grid=grid_s, series=False, integrator=key[0],
+                               hold_at_rest=key[1])
+                el[key] = min(el.get(key, np.inf), time.perf_counter() - t0)
+        print(f"  {s:20s} " + "  ".join(f"{trip_s / el[(m, False)]:5.0f} /{trip_s / el[(m, True)]:5.0f}"
+                                        for m in ("rk2", "ab2"))
+              + f"  {el[('rk2', True)] / el[('ab2', True)]:5.2f} x")
+    # accuracy of the integrators at 1 kHz against RK4 at 0.5 ms (the controller still
+    # sampling at 1 kHz), per strategy
+    print("at 1 kHz against RK4 at 0.5 ms (max over wheels / floor points of the relative "
+          "difference of rms values, after 5 s):")
+    print(f"  {'strategy':20s} {'tyre load: RK4':>15s} {'RK2':>8s} {'AB2':>8s}   "
+          f"{'floor acceleration: RK4':>24s} {'RK2':>8s} {'AB2':>8s}")
+    fine = train.constant_speed(speed, args.seconds, dt / 2, start_chainage_m=35.0)
     for s in control.STRATEGIES:
-        a = train.simulate(params, s, left, right, traj, dt, output_every=5)
-        b = train.simulate(params, s, left, right, traj, dt, output_every=5, integrator="rk2")
-        sel = a.t >= 5.0
+        ref = train.simulate(params, s, left, right, fine, dt / 2, output_every=10)
+        sel = ref.t >= 5.0
 
         def rms(x, sel=sel):
             return np.sqrt(np.mean(x[:, sel] ** 2, axis=1))
 
-        dt_ = np.max(np.abs(rms(b.tyre_force_dynamic) / rms(a.tyre_force_dynamic) - 1))
-        df = np.max(np.abs(rms(b.floor_acceleration) / rms(a.floor_acceleration) - 1))
-        print(f"  {s:20s} tyre load {dt_:8.1e}   floor acceleration {df:8.1e}")
+        dty, dfl = [], []
+        for m in ("rk4", "rk2", "ab2"):
+            b = train.simulate(params, s, left, right, traj, dt, output_every=5, integrator=m)
+            dty.append(np.max(np.abs(rms(b.tyre_force_dynamic) / rms(ref.tyre_force_dynamic) - 1)))
+            dfl.append(np.max(np.abs(rms(b.floor_acceleration) / rms(ref.floor_acceleration) - 1)))
+        print(f"  {s:20s} {dty[0]:15.1e} {dty[1]:8.1e} {dty[2]:8.1e}   {dfl[0]:24.1e} "
+              f"{dfl[1]:8.1e} {dfl[2]:8.1e}")
 
 
 STOP_DWELL_S = 20.0

@@ -778,7 +778,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
               tracks, tr_x0, tr_dx, tr_n, chainage, signal, dt, hold, tau, u, gain, every, wb,
               rec, switches, lift_offs, off_road, dwell, full, srec, ty_static, speed,
               cell_dx, cell_d, cell_f, cell_s, seg_start, seg_end, seg_d, seg_f2,
-              seg_max, rk2, rest_v, rest_a, n_steps, knots, kn_t0, kn_x, kn_c, kn_v, kn_a,
+              seg_max, scheme, rest_v, rest_a, n_steps, knots, kn_t0, kn_x, kn_c, kn_v, kn_a,
               kn_sv, kn_sa, trec):
     """RK4 with sample-and-hold damper control over all samples of ``chainage``.
 
@@ -801,7 +801,9 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     ``cell_f`` += ds (ty_static + F), ``cell_s`` += ds speed, where ds > 0; no cells if
     cell_d has none) and over segments [seg_start, seg_end) (``seg_d`` += ds, ``seg_f2`` +=
     F^2 ds, ``seg_max`` the largest F where ds > 0).
-    rk2 : integrate with the explicit midpoint rule (two right-hand sides a step), not RK4.
+    scheme : the integrator, an index into :data:`METHODS`: 0 classical RK4 (four right-hand
+    sides a step), 1 the explicit midpoint rule (two), 2 the two-step Adams-Bashforth rule
+    (one; the first step, without a history, is a midpoint step). See Notes.
     n_steps : the number of steps; knots : whether the steps' chainage, signal and speed
     are evaluated from the samples kn_t (time [s]), kn_c (the chainage's cubic coefficients
     per interval), kn_v, kn_a (speed, signal) with slopes kn_sv, kn_sa, step j at time
@@ -826,6 +828,19 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     argument). Each step evaluates the state with the damping in force so far (what the sensors
     read; it also gives the velocities the law needs), then obtains RK4's first slope by adding
     only the change of the damper forces, so a step costs four evaluations whatever the law.
+
+    Adams-Bashforth 2 (``scheme`` 2): q_{n+1} = q_n + dt (3/2 q'_n - 1/2 q'_{n-1}), the same for
+    q' with the accelerations, so a step needs only the evaluation at its start (which the
+    sensors need anyway). The damping is sampled and held, so it changes at a step's start;
+    the previous step's accelerations are then corrected to the damping now in force (the
+    damper forces' change at the previous state, as for the first slope), so that the rule
+    extrapolates one smooth right-hand side and keeps its second order across a switch.
+    The load signal, known ahead, enters by the trapezoid rule over the step instead (a jump
+    at a drive-off is not extrapolated). While the state is held at rest the history is kept:
+    the state it describes is the held one. The local error constant is 5/12 against the
+    midpoint rule's 1/6 (rms values: within 2e-4 of a 0.5 ms RK4 reference on smooth laws, as
+    the midpoint rule; ``bench/train.py``); the train's fastest mode has |lambda dt| < 0.03
+    at 1 kHz, well inside the rule's stable region.
     """
     n = mass.shape[0]
     npt = pt_idx.shape[0]
@@ -855,6 +870,17 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     gf = np.zeros(n)
     rhs = np.zeros(max(m, 1))
     in_air = np.zeros(nt, dtype=np.bool_)
+    # Adams-Bashforth 2's history: the previous step's velocities, accelerations, generalised
+    # forces, constraint right-hand side, point velocities and the damping they were taken with
+    hist = False
+    vprev = np.zeros(n)
+    aprev = np.zeros(n)
+    gfprev = np.zeros(n)
+    rhsprev = np.zeros(max(m, 1))
+    pvprev = np.zeros(npt)
+    cprev = np.zeros(nd)
+    sprev = 0.0             # the load signal at the previous step
+    du = np.zeros(n)        # the accelerations of the load signal's second difference
     a_meas_up = np.zeros(nd)
     a_meas_lo = np.zeros(nd)
     c_cmd = np.zeros(nd)
@@ -1157,11 +1183,85 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         if abs(vb[0, j]) >= rest_v or abs(kv[1, j]) >= rest_a:
                             held = False
                             break
-                for j in range(n):
-                    kq[0, j] = vb[0, j]
-                    qb[1, j] = qb[0, j] + h2 * kq[0, j]
-                    vb[1, j] = vb[0, j] + h2 * kv[1, j]
-            elif stage == 2 and rk2:
+                if scheme == 2 and hist:
+                    # Adams-Bashforth 2; first the history's slope with the damping now in force
+                    corr = False
+                    for d in range(nd):
+                        if cb[1, d] != cprev[d]:
+                            corr = True
+                            ia = dm_up[d]
+                            ib = dm_lo[d]
+                            df = (cb[1, d] - cprev[d]) * (pvprev[ia] - pvprev[ib])
+                            for k in range(3):
+                                gfprev[pt_idx[ia, k]] -= pt_coef[ia, k] * df
+                                gfprev[pt_idx[ib, k]] += pt_coef[ib, k] * df
+                    if corr:
+                        for j in range(n):
+                            aprev[j] = gfprev[j] * inv_mass[j]
+                        for a_ in range(nc):
+                            sa = 0.0
+                            for b_ in range(nc):
+                                sa += p_c[a_, b_] * gfprev[coupled[b_]]
+                            for r in range(m):
+                                sa += r_c[a_, r] * rhsprev[r]
+                            aprev[coupled[a_]] = sa
+                    # the load signal (known ahead) by the trapezoid rule over the step instead
+                    # of extrapolated: AB2's velocity step plus dt/2 times the accelerations of
+                    # its second difference, so that a jump of the signal at a step's start (a
+                    # drive-off) is not carried into the step
+                    for j in range(n):
+                        du[j] = 0.0
+                    d2s = s1 - 2.0 * s0 + sprev
+                    if d2s != 0.0:
+                        for j in range(nld):
+                            du[ld_idx[j]] += ld_gain[j] * d2s
+                        for a_ in range(nc):
+                            sa = 0.0
+                            for b_ in range(nc):
+                                sa += p_c[a_, b_] * du[coupled[b_]]
+                            gfprev[coupled[a_]] = sa  # (gfprev is refilled below)
+                        for j in range(n):
+                            du[j] *= inv_mass[j]
+                        for a_ in range(nc):
+                            du[coupled[a_]] = gfprev[coupled[a_]]
+                    for j in range(n):
+                        v0 = vb[0, j]
+                        a0 = kv[1, j]
+                        qb[0, j] += dt * (1.5 * v0 - 0.5 * vprev[j])
+                        vb[0, j] = v0 + dt * (1.5 * a0 - 0.5 * aprev[j] + 0.5 * du[j])
+                        vprev[j] = v0
+                        aprev[j] = a0
+                        gfprev[j] = gf[j]
+                    for r in range(m):
+                        rhsprev[r] = rhs[r]
+                    for p in range(npt):
+                        pvprev[p] = pv[p]
+                    for d in range(nd):
+                        cprev[d] = cb[1, d]
+                    for t in range(nt):
+                        rb[0, t] = rb[2, t]
+                    sprev = s0
+                    stage = 4  # ends this step's loop
+                else:
+                    if scheme == 2:
+                        # no history yet: this step is a midpoint step; it starts the history
+                        for j in range(n):
+                            vprev[j] = vb[0, j]
+                            aprev[j] = kv[1, j]
+                            gfprev[j] = gf[j]
+                        for r in range(m):
+                            rhsprev[r] = rhs[r]
+                        for p in range(npt):
+                            pvprev[p] = pv[p]
+                        for d in range(nd):
+                            cprev[d] = cb[1, d]
+                        sprev = s0
+                        hist = True
+                    for j in range(n):
+                        kq[0, j] = vb[0, j]
+                        qb[1, j] = qb[0, j] + h2 * kq[0, j]
+                        vb[1, j] = vb[0, j] + h2 * kv[1, j]
+            elif stage == 2 and scheme != 0:
                 # explicit midpoint rule: the slope at the midpoint carries the whole step
                 for j in range(n):
                     qb[0, j] += dt * vb[1, j]
@@ -1190,9 +1290,9 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     return drift, drift_v
 
 
-METHODS = ("rk4", "rk2")
-"""Integrators of :func:`integrate`: classical Runge-Kutta (4 right-hand sides a step) or the
-explicit midpoint rule (2)."""
+METHODS = ("rk4", "rk2", "ab2")
+"""Integrators of :func:`integrate`: classical Runge-Kutta (4 right-hand sides a step), the
+explicit midpoint rule (2) or the two-step Adams-Bashforth rule (1)."""
 
 
 def _unsigned(a) -> np.ndarray:
@@ -1332,7 +1432,7 @@ def run(compiled: Compiled, codes, tracks, tr_x0, tr_dx, tr_n, chainage, signal,
         float(cell_dx) if n_cells else 1.0, sums["cell_d"], sums["cell_f"], sums["cell_s"],
         np.ascontiguousarray(seg[:, 0]), np.ascontiguousarray(seg[:, 1]),
         sums["seg_d"], sums["seg_f2"], sums["seg_max"],
-        method == "rk2", float(rest[0]) if rest else 0.0, float(rest[1]) if rest else 0.0,
+        METHODS.index(method), float(rest[0]) if rest else 0.0, float(rest[1]) if rest else 0.0,
         int(n_steps), knots is not None, kn.t0, kn.t, kn.c, kn.speed, kn.signal, kn.speed_slope,
         kn.signal_slope, trec)
     out = dict(counts)

@@ -943,9 +943,10 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         True (default): keep every time series. False: keep only the floor accelerations (and
         t, chainage, speed, accel); with ``load_grid`` that is all a route assessment needs,
         and a run's memory then grows with its floor samples only.
-    integrator : {"rk4", "rk2"}
-        Classical Runge-Kutta (default; four right-hand sides a step) or the explicit midpoint
-        rule (two; see ``bench/train.py`` for its accuracy against RK4).
+    integrator : {"rk4", "rk2", "ab2"}
+        Classical Runge-Kutta (default; four right-hand sides a step), the explicit midpoint
+        rule (two) or the two-step Adams-Bashforth rule (one; :func:`models.multibody.integrate`);
+        see ``bench/train.py`` for their accuracy against RK4.
     hold_at_rest : bool
         False (default): integrate every step. True: while the train stands (nose chainage and
         acceleration unchanged) and the state has come to rest (every velocity below
@@ -960,7 +961,8 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     Notes
     -----
     Starts at rest in static equilibrium on a flat road at elevation 0 (as the quarter car).
-    Integration: RK4 (or, with ``integrator="rk2"``, the explicit midpoint rule) at ``dt``
+    Integration: RK4 (or, with ``integrator="rk2"``, the explicit midpoint rule, with "ab2"
+    Adams-Bashforth 2) at ``dt``
     with the controller sampled and held, index-1 joint constraints with Baumgarte
     stabilisation (:func:`models.multibody.integrate`).
     """

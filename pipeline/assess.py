@@ -624,12 +624,15 @@ VEHICLE_DT_S = 1e-3
 OUTPUT_EVERY = 5
 """Vehicle outputs are kept every 5th step (200 Hz): enough for comfort bands to 22 Hz."""
 
-VEHICLE_INTEGRATOR = "rk2"
-"""The train's integrator on a route: the explicit midpoint rule, two right-hand sides a step
-instead of RK4's four. At 1 kHz the train's fastest mode has |lambda dt| < 0.03, deep inside
-the rule's stable region; its rms tyre loads and floor accelerations differ from RK4's by
-about 1e-4 (continuous laws) and as much as RK4's own at that step from a 0.5 ms reference
-(switching laws, 0.3-1 %, where a switch instant moves by a step); ``bench/train.py``."""
+VEHICLE_INTEGRATOR = "ab2"
+"""The train's integrator on a route: the two-step Adams-Bashforth rule, one right-hand side a
+step (the one the sensors read anyway) instead of the midpoint rule's two or RK4's four. At
+1 kHz the train's fastest mode has |lambda dt| < 0.03, deep inside the rule's stable region.
+Against RK4 at 0.5 ms its rms tyre loads and floor accelerations are within 1-2e-4 for passive
+and the continuous laws (the midpoint rule: 1-2e-4, RK4 at 1 ms: 0.5-0.7e-4) and within
+0.1-2 % for the switching laws, as close as RK4's and the midpoint rule's own at 1 ms (a switch
+instant moves by a step); ``bench/train.py``. The midpoint rule ("rk2") was the route's
+integrator before."""
 
 
 def _hold_at_rest() -> dict | None:

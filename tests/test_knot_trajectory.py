@@ -55,7 +55,8 @@ def _assert_same_result(a: train.TrainResult, b: train.TrainResult) -> None:
 
 
 @pytest.mark.parametrize("strategy, series, integrator, hold", [
-    ("improved-sh-gh-add", False, "rk2", True),   # as the pipeline runs it
+    ("improved-sh-gh-add", False, "ab2", True),   # as the pipeline runs it
+    ("improved-sh-gh-add", False, "rk2", True),
     ("improved-sh-gh-add", True, "rk4", False),
     ("passive", True, "rk2", True),
 ])

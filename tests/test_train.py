@@ -192,7 +192,7 @@ RIGHT = [(0.7, 3e-3, 1.3), (1.1, 3e-3, 0.2), (2.3, 1.0e-3, 0.7), (4.4, 1e-3, 2.5
          (7.9, 3e-4, 0.1), (13.0, 2e-4, 1.1)]
 
 
-@pytest.mark.parametrize("integrator", ["rk4", "rk2"])
+@pytest.mark.parametrize("integrator", ["rk4", "rk2", "ab2"])
 def test_passive_train_matches_its_frequency_domain_steady_state(integrator):
     # two different sums of sinusoids on the left and right tracks, wheelbase delays on; the
     # exact steady state from the reduced linear system (frequency_response) is the oracle;
@@ -225,9 +225,40 @@ def test_passive_train_matches_its_frequency_domain_steady_state(integrator):
         # stronger: the waveforms agree to 1e-3 (found 1.5e-4: the road is linear between
         # steps inside the integrator, 13 Hz at 1 kHz)
         err = np.sqrt(np.mean((sim[:, sel] - ex[:, sel]) ** 2, axis=1))
-        # the midpoint rule: rms within 2e-4 as RK4, waveforms 1.1e-3 (its phase error at 13 Hz)
-        assert np.all(err < (1e-3 if integrator == "rk4" else 2e-3) * rms_ex)
+        # the midpoint rule: rms within 2e-4 as RK4, waveforms 1.1e-3 (its phase error at 13 Hz);
+        # Adams-Bashforth 2: rms within 4e-4, waveforms 2.8e-3 (a phase error of 2.8e-3 rad at
+        # 13 Hz, 34 us: its error constant is 5/12 against the midpoint rule's 1/6)
+        assert np.all(err < {"rk4": 1e-3, "rk2": 2e-3, "ab2": 4e-3}[integrator] * rms_ex)
+        if integrator == "ab2":
+            np.testing.assert_allclose(rms_sim, rms_ex, rtol=1e-3)
     assert r.lift_offs_total == 0 and r.samples_off_road.sum() == 0
+
+
+@pytest.mark.parametrize("strategy", ["mixed-sh-gh", "clipped-hybrid"])
+def test_adams_bashforth_corrects_its_history_to_the_damping_in_force(strategy):
+    # laws whose damping changes at every controller sample: Adams-Bashforth 2 extrapolates
+    # the previous step's accelerations, taken with the damping then; corrected to the damping
+    # now in force, its rms tyre loads and floor accelerations stay within 1.1-1.5e-4 of a
+    # 0.5 ms RK4 reference over these 30 s (RK4 at 1 ms: 5.5e-5); uncorrected they were
+    # 5.0-5.5e-4 off
+    v, dur = 60 / 3.6, 30.0
+    left, right = road.two_tracks(v * dur + 60.0, 0.05, "B", seed=1)
+    ref = train.simulate(P3, strategy, left, right,
+                         train.constant_speed(v, dur, DT / 2, start_chainage_m=35.0), DT / 2,
+                         output_every=10)
+    r = train.simulate(P3, strategy, left, right,
+                       train.constant_speed(v, dur, DT, start_chainage_m=35.0), DT,
+                       output_every=5, integrator="ab2")
+    assert r.t.size == ref.t.size
+    sel = ref.t >= 5.0
+
+    def rms(x):
+        return np.sqrt(np.mean(x[:, sel] ** 2, axis=1))
+
+    for got, want in ((r.tyre_force_dynamic, ref.tyre_force_dynamic),
+                      (r.floor_acceleration, ref.floor_acceleration)):
+        np.testing.assert_allclose(rms(got), rms(want), rtol=3e-4)
+    assert r.switches_total > 0
 
 
 def test_constraint_drift_below_1e_9_m_over_600_s():

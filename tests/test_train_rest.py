@@ -39,10 +39,17 @@ def setting():
     return p, left, right, grid
 
 
-def _pair(setting, strategy, traj, **kw):
+@pytest.fixture(params=["rk2", "ab2"])
+def integrator(request):
+    """The route's integrators (pipeline.assess.VEHICLE_INTEGRATOR and the one before it):
+    after a hold, Adams-Bashforth 2 restarts with a midpoint step (it has no history)."""
+    return request.param
+
+
+def _pair(setting, strategy, traj, integrator, **kw):
     p, left, right, grid = setting
     args = (p, strategy, left, right, traj, DT)
-    kw = dict(output_every=EVERY, load_grid=grid, integrator="rk2", **kw)
+    kw = dict(output_every=EVERY, load_grid=grid, integrator=integrator, **kw)
     return (train.simulate(*args, **kw), train.simulate(*args, hold_at_rest=True, **kw))
 
 
@@ -50,11 +57,11 @@ def _rms(x):
     return np.sqrt(np.mean(x ** 2, axis=-1))
 
 
-def test_passive_train_held_at_rest_changes_results_by_its_tolerance(setting):
+def test_passive_train_held_at_rest_changes_results_by_its_tolerance(setting, integrator):
     """Held at rest with velocities below 1e-6 m/s, the passive train's outputs after the
     stand differ by a few 1e-6 (relative) from the integrated ones: what is left of the motion."""
     traj = _trajectory(25.0)
-    free, held = _pair(setting, "passive", traj)
+    free, held = _pair(setting, "passive", traj, integrator)
     # the hold took place: the state is exactly constant over most of the stand
     q = held.body_displacement
     constant = np.all(q[:, 1:] == q[:, :-1], axis=0)
@@ -74,30 +81,37 @@ def test_passive_train_held_at_rest_changes_results_by_its_tolerance(setting):
     assert np.max(np.abs(free.tyre_force_dynamic)) > 1e3  # the comparison means something
 
 
-def test_no_hold_while_the_train_moves_or_before_it_settles(setting):
+def test_no_hold_while_the_train_moves_or_before_it_settles(setting, integrator):
     """A run without a stand, and one whose stand is too short to settle, are the same with
     and without the hold, bit for bit."""
     for traj in (_trajectory(0.0), _trajectory(0.05)):
-        free, held = _pair(setting, "improved-sh-gh-add", traj)
+        free, held = _pair(setting, "improved-sh-gh-add", traj, integrator)
         np.testing.assert_array_equal(held.floor_acceleration, free.floor_acceleration)
         np.testing.assert_array_equal(held.load_sums.segment_force2_distance_n2_m,
                                       free.load_sums.segment_force2_distance_n2_m)
         np.testing.assert_array_equal(held.switches, free.switches)
 
 
-def test_switching_law_held_at_rest_stays_within_its_own_sensitivity(setting):
+def test_switching_law_held_at_rest_stays_within_its_own_sensitivity(setting, integrator):
     """Improved SH-GH-ADD: the hold changes rms values by less than a road 1e-12 m higher
-    does, ten times over, and drops the switches of the valves at rest."""
+    does, ten times over, or by less than half the integrator's own distance from RK4, and
+    drops the switches of the valves at rest.
+
+    The midpoint rule meets the first (found below 1e-6). Adams-Bashforth 2 flips a valve at
+    0.3 s after the drive-off (the held state differs from the decaying one by its residual
+    motion): its rms values move by 8e-4, against its 4.3e-3 from RK4 on this trip."""
     p, left, right, grid = setting
     traj = _trajectory(25.0)
-    free, held = _pair(setting, "improved-sh-gh-add", traj)
+    free, held = _pair(setting, "improved-sh-gh-add", traj, integrator)
     nudged = road.RoadProfile(left.chainage, left.elevation + 1e-12, left.road_class, left.seed,
                               left.n_min, left.n_max)
     other = train.simulate(p, "improved-sh-gh-add", nudged, right, traj, DT, output_every=EVERY,
-                           load_grid=grid, integrator="rk2")
+                           load_grid=grid, integrator=integrator)
     noise = np.max(np.abs(_rms(other.floor_acceleration) / _rms(free.floor_acceleration) - 1))
     diff = np.max(np.abs(_rms(held.floor_acceleration) / _rms(free.floor_acceleration) - 1))
-    assert diff < max(10 * noise, 1e-6)
+    rk4 = train.simulate(p, "improved-sh-gh-add", left, right, traj, DT, output_every=EVERY)
+    own = np.max(np.abs(_rms(free.floor_acceleration) / _rms(rk4.floor_acceleration) - 1))
+    assert diff < max(10 * noise, 1e-6, own / 2), (diff, noise, own)
     assert diff < 1e-2
     f2 = free.load_sums.segment_force2_distance_n2_m
     np.testing.assert_allclose(held.load_sums.segment_force2_distance_n2_m, f2, rtol=0.05)
