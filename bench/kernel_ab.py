@@ -37,9 +37,14 @@ sys.path.insert(0, ROOT)  # the parent reads this checkout's strategy names
 
 from models import control  # noqa: E402
 
-CASES = ((control.REFERENCE, "rk2"), (control.PROPOSED, "rk2"), (control.PROPOSED, "rk4"))
+ROUTE_INTEGRATOR = "ab2"
+"""The route's integrator (:data:`pipeline.assess.VEHICLE_INTEGRATOR`; not imported, so that
+the parent stays light). A REV older than the integrator cannot run its cases."""
+
+CASES = ((control.REFERENCE, ROUTE_INTEGRATOR), (control.PROPOSED, ROUTE_INTEGRATOR),
+         (control.PROPOSED, "rk4"))
 """(strategy, integrator): passive and the proposed law with the route's integrator, the
-proposed law with RK4; ``--strategies`` adds others with RK2."""
+proposed law with RK4; ``--strategies`` adds others with the route's integrator."""
 
 _WORKER = r"""
 import json, os, sys, time
@@ -122,7 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=20, help="runs of each case per version")
     ap.add_argument("--seconds", type=float, default=30.0, help="simulated time per run [s]")
     ap.add_argument("--strategies", default="",
-                    help=f"comma list of more strategies to time with RK2 (of "
+                    help=f"comma list of more strategies to time with {ROUTE_INTEGRATOR} (of "
                          f"{', '.join(control.STRATEGIES)})")
     ap.add_argument("--knots", action="store_true",
                     help="the trajectory as 0.5 s samples: REV runs them resampled to 1 kHz "
@@ -133,7 +138,8 @@ def main(argv=None) -> int:
         if s not in control.STRATEGIES:
             ap.error(f"--strategies: unknown strategy {s!r}; allowed: "
                      f"{', '.join(control.STRATEGIES)}")
-    cases = CASES + tuple((s, "rk2") for s in extra if (s, "rk2") not in CASES)
+    cases = CASES + tuple((s, ROUTE_INTEGRATOR) for s in extra
+                          if (s, ROUTE_INTEGRATOR) not in CASES)
     with tempfile.TemporaryDirectory(prefix="trackwear-kernel-ab-") as tmp:
         rev_dir = os.path.join(tmp, "rev")
         os.makedirs(rev_dir)
