@@ -628,10 +628,10 @@ VEHICLE_INTEGRATOR = "ab2"
 """The train's integrator on a route: the two-step Adams-Bashforth rule, one right-hand side a
 step (the one the sensors read anyway) instead of the midpoint rule's two or RK4's four. At
 1 kHz the train's fastest mode has |lambda dt| < 0.03, deep inside the rule's stable region.
-Against RK4 at 0.5 ms its rms tyre loads and floor accelerations are within 1-2e-4 for passive
-and the continuous laws (the midpoint rule: 1-2e-4, RK4 at 1 ms: 0.5-0.7e-4) and within
-0.1-2 % for the switching laws, as close as RK4's and the midpoint rule's own at 1 ms (a switch
-instant moves by a step); ``bench/train.py``. The midpoint rule ("rk2") was the route's
+Against RK4 at 0.5 ms its rms tyre loads and floor accelerations are within 0.6-2e-4 for
+passive and the continuous laws (the midpoint rule: 1-2e-4, RK4 at 1 ms: 0.4-0.7e-4) and within
+0.03-0.5 % for the switching laws, as close as RK4's and the midpoint rule's own at 1 ms (a
+switch instant moves by a step); 300 s on class B at 60 km/h, ``bench/train.py``. The midpoint rule ("rk2") was the route's
 integrator before."""
 
 
