@@ -196,7 +196,8 @@ RIGHT = [(0.7, 3e-3, 1.3), (1.1, 3e-3, 0.2), (2.3, 1.0e-3, 0.7), (4.4, 1e-3, 2.5
 def test_passive_train_matches_its_frequency_domain_steady_state(integrator):
     # two different sums of sinusoids on the left and right tracks, wheelbase delays on; the
     # exact steady state from the reduced linear system (frequency_response) is the oracle;
-    # the route's midpoint rule (pipeline.assess.VEHICLE_INTEGRATOR) is held to RK4's bounds
+    # the midpoint rule is held to RK4's bounds, the route's Adams-Bashforth 2
+    # (pipeline.assess.VEHICLE_INTEGRATOR) to bounds of its own (below)
     v, s0, dur = 10.0, 35.0, 40.0
     x = np.arange(0.0, s0 + v * dur + 5.0, v * DT)
     left = road.RoadProfile(chainage=x, elevation=sines(x, LEFT, v))
@@ -238,9 +239,9 @@ def test_passive_train_matches_its_frequency_domain_steady_state(integrator):
 def test_adams_bashforth_corrects_its_history_to_the_damping_in_force(strategy):
     # laws whose damping changes at every controller sample: Adams-Bashforth 2 extrapolates
     # the previous step's accelerations, taken with the damping then; corrected to the damping
-    # now in force, its rms tyre loads and floor accelerations stay within 1.1-1.5e-4 of a
-    # 0.5 ms RK4 reference over these 30 s (RK4 at 1 ms: 5.5e-5); uncorrected they were
-    # 5.0-5.5e-4 off
+    # now in force, its rms tyre loads and floor accelerations stay within 0.7-1.5e-4 of a
+    # 0.5 ms RK4 reference over these 30 s (RK4 at 1 ms: 4.8-5.5e-5); uncorrected they were up
+    # to 5.0e-4 (mixed SH-GH, floor) and 5.5e-4 (clipped hybrid, tyre) off
     v, dur = 60 / 3.6, 30.0
     left, right = road.two_tracks(v * dur + 60.0, 0.05, "B", seed=1)
     ref = train.simulate(P3, strategy, left, right,
