@@ -42,7 +42,8 @@ def setting():
 @pytest.fixture(params=["rk2", "ab2"])
 def integrator(request):
     """The route's integrators (pipeline.assess.VEHICLE_INTEGRATOR and the one before it):
-    after a hold, Adams-Bashforth 2 restarts with a midpoint step (it has no history)."""
+    over a hold, Adams-Bashforth 2 keeps its history (the state it describes is the held one,
+    at rest) and goes on with it at the drive-off."""
     return request.param
 
 
