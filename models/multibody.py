@@ -870,17 +870,34 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     gf = np.zeros(n)
     rhs = np.zeros(max(m, 1))
     in_air = np.zeros(nt, dtype=np.bool_)
-    # Adams-Bashforth 2's history: the previous step's velocities, accelerations, generalised
-    # forces, constraint right-hand side, point velocities and the damping they were taken with
+    # Adams-Bashforth 2's history: the previous step's velocities, accelerations, point
+    # velocities and the damping they were taken with
     hist = False
     vprev = np.zeros(n)
     aprev = np.zeros(n)
-    gfprev = np.zeros(n)
-    rhsprev = np.zeros(max(m, 1))
     pvprev = np.zeros(npt)
     cprev = np.zeros(nd)
     sprev = 0.0             # the load signal at the previous step
     du = np.zeros(n)        # the accelerations of the load signal's second difference
+    du_c = np.zeros(nc)     # (its coupled coordinates' part)
+    # each damper's response: the accelerations of all coordinates from a unit force pair of
+    # the damper (+1 N on its upper point, -1 N on its lower one), the constraint forces
+    # included (the constraints' right-hand side depends on the state only, not on forces)
+    dm_resp = np.zeros((nd, n))
+    unit = np.zeros(n)
+    for d in range(nd):
+        for j in range(n):
+            unit[j] = 0.0
+        for k in range(3):
+            unit[pt_idx[dm_up[d], k]] += pt_coef[dm_up[d], k]
+            unit[pt_idx[dm_lo[d], k]] -= pt_coef[dm_lo[d], k]
+        for j in range(n):
+            dm_resp[d, j] = unit[j] * inv_mass[j]
+        for a_ in range(nc):
+            sa = 0.0
+            for b_ in range(nc):
+                sa += p_c[a_, b_] * unit[coupled[b_]]
+            dm_resp[d, coupled[a_]] = sa
     a_meas_up = np.zeros(nd)
     a_meas_lo = np.zeros(nd)
     c_cmd = np.zeros(nd)
@@ -967,28 +984,23 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
             if held:
                 pass  # the last evaluation's outputs stand
             elif stage == 1:
+                for j in range(n):
+                    kv[1, j] = kv[0, j]
                 if changed:
-                    # same state as stage 0: only damper forces differ; add the change
+                    # same state as stage 0: only damper forces differ; add the accelerations
+                    # of their change (a damper's response to a unit force, dm_resp)
                     for d in range(nd):
                         if cb[1, d] != cb[0, d]:
                             ia = dm_up[d]
                             ib = dm_lo[d]
                             df = (cb[1, d] - cb[0, d]) * (pv[ia] - pv[ib])
-                            for k in range(3):
-                                gf[pt_idx[ia, k]] -= pt_coef[ia, k] * df
-                                gf[pt_idx[ib, k]] += pt_coef[ib, k] * df
-                    for j in range(n):
-                        kv[1, j] = gf[j] * inv_mass[j]
-                    for a_ in range(nc):
-                        sa = 0.0
-                        for b_ in range(nc):
-                            sa += p_c[a_, b_] * gf[coupled[b_]]
-                        for r in range(m):
-                            sa += r_c[a_, r] * rhs[r]
-                        kv[1, coupled[a_]] = sa
-                else:
-                    for j in range(n):
-                        kv[1, j] = kv[0, j]
+                            for j in range(n):
+                                kv[1, j] -= df * dm_resp[d, j]
+                            if full:
+                                # the generalised forces too, for the stored joint forces
+                                for k in range(3):
+                                    gf[pt_idx[ia, k]] -= pt_coef[ia, k] * df
+                                    gf[pt_idx[ib, k]] += pt_coef[ib, k] * df
             else:
                 # --- right-hand side: accelerations of all coordinates into kv[stage] ---
                 for p in range(n_multi_force):
@@ -1185,26 +1197,13 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             break
                 if scheme == 2 and hist:
                     # Adams-Bashforth 2; first the history's slope with the damping now in force
-                    corr = False
                     for d in range(nd):
                         if cb[1, d] != cprev[d]:
-                            corr = True
                             ia = dm_up[d]
                             ib = dm_lo[d]
                             df = (cb[1, d] - cprev[d]) * (pvprev[ia] - pvprev[ib])
-                            for k in range(3):
-                                gfprev[pt_idx[ia, k]] -= pt_coef[ia, k] * df
-                                gfprev[pt_idx[ib, k]] += pt_coef[ib, k] * df
-                    if corr:
-                        for j in range(n):
-                            aprev[j] = gfprev[j] * inv_mass[j]
-                        for a_ in range(nc):
-                            sa = 0.0
-                            for b_ in range(nc):
-                                sa += p_c[a_, b_] * gfprev[coupled[b_]]
-                            for r in range(m):
-                                sa += r_c[a_, r] * rhsprev[r]
-                            aprev[coupled[a_]] = sa
+                            for j in range(n):
+                                aprev[j] -= df * dm_resp[d, j]
                     # the load signal (known ahead) by the trapezoid rule over the step instead
                     # of extrapolated: AB2's velocity step plus dt/2 times the accelerations of
                     # its second difference, so that a jump of the signal at a step's start (a
@@ -1219,11 +1218,11 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             sa = 0.0
                             for b_ in range(nc):
                                 sa += p_c[a_, b_] * du[coupled[b_]]
-                            gfprev[coupled[a_]] = sa  # (gfprev is refilled below)
+                            du_c[a_] = sa
                         for j in range(n):
                             du[j] *= inv_mass[j]
                         for a_ in range(nc):
-                            du[coupled[a_]] = gfprev[coupled[a_]]
+                            du[coupled[a_]] = du_c[a_]
                     for j in range(n):
                         v0 = vb[0, j]
                         a0 = kv[1, j]
@@ -1231,9 +1230,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         vb[0, j] = v0 + dt * (1.5 * a0 - 0.5 * aprev[j] + 0.5 * du[j])
                         vprev[j] = v0
                         aprev[j] = a0
-                        gfprev[j] = gf[j]
-                    for r in range(m):
-                        rhsprev[r] = rhs[r]
                     for p in range(npt):
                         pvprev[p] = pv[p]
                     for d in range(nd):
@@ -1248,9 +1244,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         for j in range(n):
                             vprev[j] = vb[0, j]
                             aprev[j] = kv[1, j]
-                            gfprev[j] = gf[j]
-                        for r in range(m):
-                            rhsprev[r] = rhs[r]
                         for p in range(npt):
                             pvprev[p] = pv[p]
                         for d in range(nd):
