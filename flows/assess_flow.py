@@ -12,7 +12,9 @@ Caching: the simulation tasks' cache keys are the sha256 of the route's input fi
 package version, a hash of the sources of ``models/`` and ``pipeline/``
 (:func:`pipeline.provenance.source_hash`) and the task's own arguments (not Prefect's
 TASK_SOURCE, which would miss a change deep in ``models/``), so a re-run with the same inputs
-and code reuses the stored results and a change to a model recomputes.
+and code reuses the stored results and a change to a model recomputes. The damage parts are
+keyed on every input file and the vehicle runs they read (:func:`damage_key`): a changed
+pavement structure recomputes the damage stage only.
 """
 
 from __future__ import annotations
@@ -50,6 +52,30 @@ def vehicle_key(context, parameters) -> str:
     """
     p = parameters
     return assess.provenance_key("vehicle", p["input_hashes"], p["strategy"], list(p["jobs"]))
+
+
+def damage_key(context, parameters) -> str | None:
+    """Cache key of a damage part: the route's input files (all of them: the pavement
+    structures, damage models and timetable are in them), code, version, the part (kind,
+    strategy), the run's strategies, horizons and sample trips, and the vehicle runs it reads:
+    each run's tag and the file of its path loads (named by the vehicle task's own cache key,
+    :class:`pipeline.damage.StoredPathLoads`), so a re-run with unchanged inputs takes the part
+    from the cache and a change to anything it reads (a structure, a model, a vehicle run)
+    computes it again.
+
+    None (no caching) when a run's path loads are held in memory instead of a file: nothing
+    short of hashing the arrays would then say they are the same.
+    """
+    p = parameters
+    runs = []
+    for c in p["cases"]:
+        pl = c["path_loads"]
+        if not isinstance(pl, damage.StoredPathLoads):
+            return None
+        runs.append([c["tag"], pl.name, pl.nbytes])
+    plan = p["plan"]
+    return assess.provenance_key("damage", plan.input_hashes, p["kind"], p["strategy"],
+                                 list(plan.strategies), list(plan.years), plan.seeds, runs)
 
 
 CACHE_DAYS = 30
@@ -155,10 +181,12 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
     return cases
 
 
-@task(name="compute-damage", task_run_name="damage {kind} {strategy}", cache_policy=NO_CACHE,
-      **TRIM)
+@task(name="compute-damage", task_run_name="damage {kind} {strategy}",
+      cache_key_fn=damage_key, cache_expiration=timedelta(days=CACHE_DAYS),
+      persist_result=True, **TRIM)
 def compute_damage(kind: str, plan: assess.Plan, strategy: str, cases: list) -> dict:
-    """One strategy's part of the damage stage (guided, or the wander comparison)."""
+    """One strategy's part of the damage stage (guided, or the wander comparison); its cache
+    key is :func:`damage_key`."""
     return assess.damage_part(kind, plan, strategy, cases)
 
 
@@ -364,7 +392,7 @@ def assess_route(route_dir: str, out_dir: str = "out",
         # release: each run's path loads are freed once no damage part needs them; a part's
         # runs are pickled when it is submitted, so no more are submitted than can run
         workers = getattr(FlowRunContext.get().task_runner, "max_workers", None)
-        submit = _in_flight(compute_damage.submit, workers)
+        submit = _in_flight(compute_damage.with_options(**opts).submit, workers)
         dmg = assess.damage_all(  # a part reads only its runs' tags and path loads
             plan, cases, lambda kind, p, s, cs: submit(kind, p, s, [
                 {"tag": c["tag"], "path_loads": c["path_loads"]} for c in cs]),

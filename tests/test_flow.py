@@ -6,6 +6,7 @@ route with its day cut into one band per day type, so a run is 2 patterns x 1 tr
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -456,6 +457,57 @@ def test_pavement_change_reruns_no_simulation(process_run, route, tmp_path, pref
              for d in (d_p, d_c)]
     assert len(mepdg[0]) == len(mepdg[1]) > 0
     assert not np.allclose(mepdg[0].value, mepdg[1].value)
+
+
+def test_warm_rerun_takes_every_task_from_the_cache(process_run, route, tmp_path,
+                                                    prefect_server):
+    """A re-run with unchanged inputs and code: every SUMO trip, vehicle run and damage part
+    is Cached (the damage parts keyed on the inputs and the runs' path-load files,
+    :func:`flows.assess_flow.damage_key`), and every dataset equals the first run's."""
+    from flows import assess_flow
+
+    again = tmp_path / "again"
+    shutil.copytree(route, again)  # its own flow-run name; same contents, same cache keys
+    run_a = assess_flow.run(again, tmp_path / "out", strategies=STRATS, seeds=1,
+                            runner="process", run_id="again-run", report=False)
+    states = _task_states(f"assess {again}")
+    assert len(states["traffic"]) == 2 and len(states["simulate"]) == 4, states
+    assert len(states["damage"]) >= len(STRATS), states  # a guided part each, wander parts
+    assert set(states["traffic"] + states["simulate"] + states["damage"]) == {"Cached"}, states
+    out_p, run_p = process_run
+    for name in NAMES[:-1]:
+        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
+        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_a).drop(
+            columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_damage_key_covers_what_a_part_reads(process_run, route):
+    """The damage part's key changes with the part, the strategies, the horizons and a run's
+    path-load file, and is None (no caching) for path loads held in memory."""
+    from flows import assess_flow
+    from pipeline import damage as dmg
+
+    plan = assess.prepare(route, STRATS, None, 1)
+    stored = dmg.StoredPathLoads(name="ab/0.npz", x0_m=0.0, dx_m=0.5, wheel_names=("w",),
+                                 n_cells=4, nbytes=100)
+    cases = [{"tag": {"pattern": "p", "strategy": "passive", "seed": 0}, "path_loads": stored}]
+    base = {"kind": "guided", "plan": plan, "strategy": "passive", "cases": cases}
+    key = assess_flow.damage_key(None, base)
+    assert key is not None and key == assess_flow.damage_key(None, dict(base))
+    other = dataclasses.replace(stored, name="cd/0.npz")
+    variants = [dict(base, kind="wander"), dict(base, strategy="sh"),
+                dict(base, plan=dataclasses.replace(plan, years=(1,))),
+                dict(base, plan=dataclasses.replace(plan, strategies=("passive",))),
+                dict(base, cases=[dict(cases[0], path_loads=other)])]
+    keys = [assess_flow.damage_key(None, v) for v in variants]
+    assert len(set(keys + [key])) == len(keys) + 1
+    in_memory = dmg.PathLoads(x0_m=0.0, dx_m=0.5, wheel_names=("w",),
+                              force_n=np.zeros((1, 4), np.float32),
+                              speed_m_s=np.zeros((1, 4), np.float32),
+                              covered=np.ones((1, 4), bool))
+    assert assess_flow.damage_key(None, dict(base, cases=[dict(cases[0],
+                                                               path_loads=in_memory)])) is None
 
 
 def test_cleared_path_load_files_are_simulated_again(process_run, route, tmp_path,
