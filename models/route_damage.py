@@ -92,6 +92,7 @@ _MODULUS_STEP = 2.0 ** 0.25  # lattice ratio of the asphalt modulus factors
 _OFFSET_STEP_M = 0.05
 _OFFSET_MAX_M = 0.8
 _LOWEST_LOAD_FRACTION = 1.0 / 16.0
+_CHUNK_VALUES = 1 << 21  # responses interpolated at once by _Context.block_chunks (16 MB)
 _PSI_PA = 6894.757293168361
 
 
@@ -821,12 +822,32 @@ class _Context:
         if sd > 0 and offsets[-1] < self.positions[-1] + 3.0 * sd:
             self.tail_note = "wander tails beyond the table's largest offset are lumped there"
 
+    def block_chunks(self):
+        """Consecutive blocks b0 .. b1 - 1 at a time: (b0, b1, {offset index: response
+        [b1 - b0, n_locations, n_depths]}), as many blocks a chunk as fit in
+        :data:`_CHUNK_VALUES` values (at least one).
+
+        The interpolation is elementwise, so a chunk's values are those of its blocks one at a
+        time, bit for bit; a chunk only spares the per-block cost of the numpy calls (an 18 km
+        route's damage stage makes about 250 000 of them).
+        """
+        n_b, n_loc = self.p.shape
+        n_dep = self.table.values.shape[3]
+        step = max(1, _CHUNK_VALUES // max(1, len(self.needed) * n_loc * n_dep))
+        for b0 in range(0, n_b, step):
+            b1 = min(n_b, b0 + step)
+            prep = self.table.prepare(self.p[b0:b1],
+                                      None if self.factor is None else self.factor[b0:b1])
+            vals = self.table.interpolate(prep, self.needed).reshape(
+                len(self.needed), b1 - b0, n_loc, n_dep)
+            yield b0, b1, {j: vals[k] for k, j in enumerate(self.needed)}
+
     def blocks(self):
-        """Per block b: {offset index: response [n_locations, n_depths]}."""
-        for b in range(self.p.shape[0]):
-            prep = self.table.prepare(self.p[b], None if self.factor is None else self.factor[b])
-            vals = self.table.interpolate(prep, self.needed)
-            yield b, {j: vals[k] for k, j in enumerate(self.needed)}
+        """Per block b: {offset index: response [n_locations, n_depths]} (read-only use: the
+        arrays are views of a chunk's, :meth:`block_chunks`)."""
+        for b0, b1, chunk in self.block_chunks():
+            for b in range(b0, b1):
+                yield b, {j: v[b - b0] for j, v in chunk.items()}
 
     def speed_note(self) -> str:
         if self.factor is None:
@@ -1292,17 +1313,24 @@ def _paper_layered(ctx: _Context, coef) -> LocationDamage:
     root = np.zeros((len(targets), n_e, n_h, n_loc))
     centre_stress = np.zeros((len(targets), n_e, n_b, n_loc))
     j_centre = [_wander_weights(ctx.table.offsets_m, e, 0.0)[0][0] for e in ctx.positions]
-    for b, resp in ctx.blocks():
-        rate = {}  # (offset, layer): this block's rate there, shared by the positions
+    for b0, b1, resp in ctx.block_chunks():
+        # (offset, layer): the chunk's blocks' rates there [b1 - b0, n_loc], shared by the
+        # positions (elementwise: as block by block)
+        rate = {}
         for ie, weights in enumerate(ctx.weights):
             for t in range(len(targets)):
-                centre_stress[t, ie, b] = resp[j_centre[ie]][:, t] / 1000.0
-            for j, w in weights:
-                n = (ctx.reps[:, b] * w)[:, None]
+                centre_stress[t, ie, b0:b1] = resp[j_centre[ie]][:, :, t] / 1000.0
+            for j, _ in weights:
                 for t, (_, model) in enumerate(targets):
                     if (j, t) not in rate:
-                        rate[j, t] = _eq5_rate(np.maximum(resp[j][:, t] / 1000.0, 0.0), model)
-                    root[t, ie] += n * rate[j, t][None, :]
+                        rate[j, t] = _eq5_rate(np.maximum(resp[j][:, :, t] / 1000.0, 0.0),
+                                               model)
+        for b in range(b0, b1):  # the sums in block order, as block by block
+            for ie, weights in enumerate(ctx.weights):
+                for j, w in weights:
+                    n = (ctx.reps[:, b] * w)[:, None]
+                    for t in range(len(targets)):
+                        root[t, ie] += n * rate[j, t][b - b0][None, :]
     delta = np.stack([root[t] ** model.n_exponent for t, (_, model) in enumerate(targets)])
     used = np.any(ctx.reps > 0, axis=0)
     out, lateral = {}, None

@@ -332,3 +332,53 @@ def test_the_compiled_block_loop_has_one_signature():
     rd.location_damage("mepdg", FLEX, p, np.ones((1, 2)), pressure_pa=Q, layout="dual",
                        dual_spacing_m=0.34)
     assert len(rd._mepdg_blocks.signatures) == 1
+
+
+@pytest.mark.parametrize("model,structure,kw", [
+    ("paper-layered", FLEX, {"wander_sd_m": 0.25, "speed": True}),
+    ("paper-layered", TWO_AC, {"layout": "dual", "dual_spacing_m": 0.34}),
+    ("mepdg", RIGID, {"wander_sd_m": 0.2}),
+    ("mepdg", FLEX, {"wander_sd_m": 0.25, "vectorised": True}),
+], ids=["paper_layered_wander", "paper_layered_dual", "jpcp", "mepdg_vectorised"])
+def test_responses_in_chunks_of_blocks_equal_block_by_block(model, structure, kw, monkeypatch):
+    """The block loop's responses are interpolated several blocks at a time
+    (``_Context.block_chunks``): one block a chunk, chunks that split the blocks unevenly and
+    all blocks in one chunk give the same distresses, bit for bit."""
+    rng = np.random.default_rng(5)
+    n_b, n_loc = 9, 23
+    p = rng.uniform(5e3, 80e3, size=(n_b, n_loc))
+    p[3, :4] = 0.0
+    reps = rng.uniform(0.0, 2e5, size=(3, n_b))
+    kw = dict(kw)
+    if kw.pop("speed", False):
+        kw["speed_m_s"] = rng.uniform(0.1, 20.0, size=(n_b, n_loc))
+    if kw.pop("vectorised", False):
+        monkeypatch.setattr(rd, "_mepdg_accumulate", rd._mepdg_accumulate_vectorised)
+
+    sizes = []
+    chunks = rd._Context.block_chunks
+
+    def spy(self):
+        for b0, b1, resp in chunks(self):
+            sizes[-1].add(b1 - b0)
+            yield b0, b1, resp
+
+    monkeypatch.setattr(rd._Context, "block_chunks", spy)
+
+    def run(chunk_values):
+        monkeypatch.setattr(rd, "_CHUNK_VALUES", chunk_values)
+        sizes.append(set())
+        return rd.location_damage(model, structure, p, reps, pressure_pa=Q, **kw)
+
+    one = run(1)
+    others = [run(v) for v in (700, 3000, 9000, 16000, 30000, 1 << 30)]
+    assert sizes[0] == {1} and sizes[-1] == {n_b}, sizes
+    # some chunking splits the blocks into several chunks of several blocks
+    assert any(any(1 < k < n_b for k in s_) for s_ in sizes[1:-1]), sizes
+    for other in others:
+        assert one.distresses.keys() == other.distresses.keys()
+        for name in one.distresses:
+            np.testing.assert_array_equal(one[name].values, other[name].values)
+            np.testing.assert_array_equal(one[name].valid, other[name].valid)
+        np.testing.assert_array_equal(one.lateral_position_m, other.lateral_position_m)
+    assert np.nanmax(one[one.headline].values) > 0
