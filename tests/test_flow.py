@@ -74,6 +74,15 @@ def process_run(route, tmp_path_factory, prefect_server):
     return out, run_id
 
 
+def assert_same_data(out_a, run_a, out_b, run_b, names=NAMES[:-1]):
+    """The datasets ``names`` of run ``run_a`` under ``out_a`` and of ``run_b`` under ``out_b``
+    are equal, exactly, but for the run id."""
+    for name in names:
+        a = datasets.read(out_a, name, route="small", run_id=run_a).drop(columns=["run_id"])
+        b = datasets.read(out_b, name, route="small", run_id=run_b).drop(columns=["run_id"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
 def frames(out, run_id):
     return {n: datasets.read(out, n, route="small", run_id=run_id) for n in NAMES}
 
@@ -196,10 +205,7 @@ def test_external_dask_workers_give_identical_data_and_report_to_the_flow_api(
     run_d = assess_flow.run(route, out, strategies=STRATS, seeds=1, runner="dask",
                             dask_address=addr, run_id="dask-run", report=False,
                             use_cache=False)
-    for name in NAMES[:-1]:
-        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(out, name, route="small", run_id=run_d).drop(columns=["run_id"])
-        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert_same_data(out_p, run_p, out, run_d)
     assert _prefect_servers_with(marker) == []  # while the workers run
     states = _task_states(f"assess {route}")  # the latest run of the route: this one
     assert states["traffic"] == ["Completed"] * 2 and states["simulate"] == ["Completed"] * 4
@@ -445,11 +451,8 @@ def test_pavement_change_reruns_no_simulation(process_run, route, tmp_path, pref
     assert set(sims) == {"Cached"}, states
     assert set(states["damage"]) == {"Completed"}, states
     # the simulations' data are the process run's; the damage is recomputed and differs
-    for name in ("trajectories", "wheel_loads", "comfort"):
-        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_c).drop(
-            columns=["run_id"])
-        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert_same_data(out_p, run_p, tmp_path / "out", run_c,
+                     names=("trajectories", "wheel_loads", "comfort"))
     d_p = datasets.read(out_p, "damage", route="small", run_id=run_p)
     d_c = datasets.read(tmp_path / "out", "damage", route="small", run_id=run_c)
     key = ["distress", "segment_id", "strategy", "horizon_years", "wander_sd_m"]
@@ -475,11 +478,7 @@ def test_warm_rerun_takes_every_task_from_the_cache(process_run, route, tmp_path
     assert len(states["damage"]) >= len(STRATS), states  # a guided part each, wander parts
     assert set(states["traffic"] + states["simulate"] + states["damage"]) == {"Cached"}, states
     out_p, run_p = process_run
-    for name in NAMES[:-1]:
-        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_a).drop(
-            columns=["run_id"])
-        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert_same_data(out_p, run_p, tmp_path / "out", run_a)
 
 
 def test_damage_key_covers_what_a_part_reads(process_run, route):
@@ -531,11 +530,7 @@ def test_cleared_path_load_files_are_simulated_again(process_run, route, tmp_pat
     files = list((tmp_path / "cache" / "path_loads").rglob("*.npz"))
     assert len(files) == 4  # 2 patterns x 1 trip x 2 strategies
     out_p, run_p = process_run
-    for name in NAMES[:-1]:
-        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(tmp_path / "out", name, route="small", run_id=run_c).drop(
-            columns=["run_id"])
-        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert_same_data(out_p, run_p, tmp_path / "out", run_c)
 
 
 def test_new_strategy_runs_only_its_own_simulations(process_run, route, tmp_path,
@@ -567,10 +562,7 @@ def test_killed_vehicle_worker_costs_a_retry_not_the_run(process_run, route, tmp
                             run_id="killed-run", report=False, use_cache=False)
     assert marker.exists()  # a worker was killed
     out_p, run_p = process_run
-    for name in NAMES[:-1]:
-        a = datasets.read(out_p, name, route="small", run_id=run_p).drop(columns=["run_id"])
-        b = datasets.read(tmp_path, name, route="small", run_id=run_k).drop(columns=["run_id"])
-        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert_same_data(out_p, run_p, tmp_path, run_k)
     assert datasets.read(tmp_path, "runs", route="small",
                          run_id=run_k).status.tolist() == ["succeeded"]
 
