@@ -1085,22 +1085,34 @@ def _bracket_1(nodes_log, u):
 
 
 @numba.njit(cache=True, inline="always")
-def _tl_1(delta, asym, n, beta, rho):
-    """:func:`_tseng_lytton_step` of one value: (delta, updated, N total)."""
-    pos = asym > 0
-    safe = asym if pos else 1.0
-    x = delta / safe
-    if delta <= 0:
+def _log0(delta):
+    """ln(delta) of a Tseng-Lytton state (-inf for delta = 0, which is never negative)."""
+    return np.log(delta) if delta > 0 else -np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _tl_log_1(log_delta, log_asym, pos, n, beta, inv_beta, rho):
+    """:func:`_tseng_lytton_step` of one value, on the logarithm of delta: (log delta,
+    updated, N total).
+
+    ``log_asym`` = ln(asym) when ``pos`` (asym > 0). With L = ln(delta), the equivalent passes
+    are N_eq = rho (ln asym - L)^(-1/beta) and the update is L' = ln asym - (rho / N)^beta: no
+    logarithm of delta / asym and no exponential per step (delta = 0 is L = -inf, N_eq = 0;
+    delta >= asym is ln asym - L <= 0, N_eq = inf, no update), the same arithmetic otherwise,
+    so the states agree with the vectorised step to round-off."""
+    if not pos:
+        return log_delta, False, 1.0
+    if log_delta == -np.inf:
         n_eq = 0.0
-    elif x >= 1.0:
-        n_eq = np.inf
     else:
-        n_eq = rho / (-np.log(x if x > 0 else 0.5)) ** (1.0 / beta)
+        g = log_asym - log_delta
+        if not g > 0.0:
+            return log_delta, False, 1.0
+        n_eq = rho / g ** inv_beta
     n_tot = n_eq + n
-    ok = pos and np.isfinite(n_eq) and n_tot > 0
-    if ok:
-        return asym * np.exp(-((rho / n_tot) ** beta)), True, n_tot
-    return delta, False, 1.0
+    if np.isfinite(n_eq) and n_tot > 0:
+        return log_asym - (rho / n_tot) ** beta, True, n_tot
+    return log_delta, False, 1.0
 
 
 @numba.njit(cache=True)
@@ -1111,7 +1123,10 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
     independent; at each, the blocks in row order), as the vectorised form it replaced
     (:func:`_mepdg_accumulate_vectorised`; tests compare the two): the same arithmetic
     operation by operation, but for the asphalt sublayers' strain hardening, which is carried
-    in equivalent passes (see the comment there).
+    in equivalent passes (see the comment there), and the unbound layers' and the subgrade's
+    Tseng-Lytton states, which are carried as logarithms within a location
+    (:func:`_tl_log_1`: a logarithm per asymptote and offset instead of a logarithm and an
+    exponential per horizon and step).
 
     values, slope, slope_e : the response table and its PCHIP slopes [factors, loads, offsets,
     depths]; p, factor : [blocks, locations]; reps : [horizons, blocks]; w_ptr, w_j, w_w : the
@@ -1133,9 +1148,25 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
     s_eff = np.zeros(n_sub)
     n_acc = np.zeros((n_e, n_h, n_sub))  # equivalent passes per position, horizon, sublayer
     s_last = np.zeros((n_e, n_sub))       # S of the last block with S != 0
+    # the Tseng-Lytton states of this location as logarithms (see _tl_log_1); a single-offset
+    # position's probe is set from the top's passes, not stepped, so it stays a value
+    l_gr = np.empty((n_e, n_h, n_un))
+    l_top = np.empty((n_e, n_h))
+    l_probe = np.empty((n_e, n_h))
+    log_a = np.empty(n_un)
+    inv_beta = 1.0 / tl_beta
+    pos_a = np.zeros(n_un, dtype=np.bool_)
+    sg_inv_beta = 1.0 / sg_beta
     for loc in range(n_loc):
         n_acc[:] = 0.0
         s_last[:] = 0.0
+        for ie in range(n_e):
+            one = w_ptr[ie + 1] - w_ptr[ie] == 1
+            for h in range(n_h):
+                for u in range(n_un):
+                    l_gr[ie, h, u] = _log0(delta_gr[ie, h, u, loc])
+                l_top[ie, h] = _log0(top[ie, h, loc])
+                l_probe[ie, h] = probe[ie, h, loc] if one else _log0(probe[ie, h, loc])
         for b in range(n_b):
             load = p[b, loc]
             ip0, ip1, wp = _bracket_1(log_loads, np.log(max(load, 1e-300)))
@@ -1185,25 +1216,39 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
                 for k in range(w_ptr[ie], w_ptr[ie + 1]):
                     j = w_j[k]
                     w = w_w[k]
+                    # the asymptotes' logarithms: once per offset, for every horizon
+                    for u in range(n_un):
+                        asym = gran_k[u] * resp[j, n_sub + u]
+                        pos_a[u] = asym > 0
+                        log_a[u] = np.log(asym) if pos_a[u] else 0.0
+                    asym_top = k_sg * resp[j, n_dep - 2] * sg_ratio
+                    asym_probe = k_sg * resp[j, n_dep - 1] * sg_ratio
+                    pos_top = asym_top > 0
+                    log_top = np.log(asym_top) if pos_top else 0.0
+                    pos_probe = asym_probe > 0
+                    log_probe = np.log(asym_probe) if pos_probe and not one else 0.0
                     for h in range(n_h):
                         n = reps[h, b] * w
                         for u in range(n_un):
-                            asym = gran_k[u] * resp[j, n_sub + u]
-                            delta_gr[ie, h, u, loc] = _tl_1(delta_gr[ie, h, u, loc], asym, n,
-                                                            tl_beta[u], tl_rho[u])[0]
-                        asym_top = k_sg * resp[j, n_dep - 2] * sg_ratio
-                        asym_probe = k_sg * resp[j, n_dep - 1] * sg_ratio
-                        new_top, ok, n_tot = _tl_1(top[ie, h, loc], asym_top, n, sg_beta,
-                                                   sg_rho)
+                            l_gr[ie, h, u] = _tl_log_1(l_gr[ie, h, u], log_a[u], pos_a[u], n,
+                                                       tl_beta[u], inv_beta[u], tl_rho[u])[0]
+                        new_top, ok, n_tot = _tl_log_1(l_top[ie, h], log_top, pos_top, n,
+                                                       sg_beta, sg_inv_beta, sg_rho)
                         if one:
                             if ok:
-                                probe[ie, h, loc] = asym_probe * np.exp(
+                                l_probe[ie, h] = asym_probe * np.exp(
                                     -((sg_rho / n_tot) ** sg_beta))
                         else:
-                            probe[ie, h, loc] = _tl_1(probe[ie, h, loc], asym_probe, n,
-                                                      sg_beta, sg_rho)[0]
-                        top[ie, h, loc] = new_top
+                            l_probe[ie, h] = _tl_log_1(l_probe[ie, h], log_probe, pos_probe,
+                                                       n, sg_beta, sg_inv_beta, sg_rho)[0]
+                        l_top[ie, h] = new_top
         for ie in range(n_e):
+            one = w_ptr[ie + 1] - w_ptr[ie] == 1
+            for h in range(n_h):
+                for u in range(n_un):
+                    delta_gr[ie, h, u, loc] = np.exp(l_gr[ie, h, u])
+                top[ie, h, loc] = np.exp(l_top[ie, h])
+                probe[ie, h, loc] = l_probe[ie, h] if one else np.exp(l_probe[ie, h])
             for s in range(n_sub):
                 c = np.sign(s_last[ie, s]) * np.abs(s_last[ie, s]) ** expo
                 for h in range(n_h):
