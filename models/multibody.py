@@ -69,7 +69,7 @@ import numba
 import numpy as np
 import scipy.linalg
 
-from models.control import damping_law, reads_acceleration
+from models.control import PASSIVE_CODE, damping_law, reads_acceleration
 
 DOFS = ("bounce", "pitch", "roll")
 """Coordinate names of a rigid body, in their fixed order."""
@@ -904,9 +904,14 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     level = np.zeros(nd)
     last_switch = np.full(nd, -(2 ** 62), dtype=np.int64)
     needs_acc = False
+    # with every damper passive the damping never moves: one controller sample (the first
+    # step's, which gives the damping set here), none after it (same outputs)
+    all_fixed = True
     for d in range(nd):
         c_cmd[d] = damping_law(codes[d], 0.0, 0.0, 0.0, 0.0, dm_cp[d], dm_cmin[d], dm_cmax[d],
                                dm_b1[d], dm_b2[d], u, gain[d])
+        if codes[d] != PASSIVE_CODE:
+            all_fixed = False
         cb[1, d] = c_cmd[d]
         level[d] = 0.5 * (dm_cmax[d] - dm_cmin[d])
         if reads_acc[d]:
@@ -939,6 +944,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     s1 = 0.0
     sm = 0.0
     held = False  # the state is at rest and held (see rest_v)
+    period = n_steps + 1 if all_fixed else hold  # steps between controller samples
     for i in range(n_steps):
         if i + every + 1 - base >= filled and base + filled < n_steps:
             # keep steps i .. the buffer's end, evaluate the next ones after them
@@ -956,7 +962,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
         ci = i - base           # buffer indices of steps i and i + 1
         cn = ci + 1
         s0 = ba[ci]
-        sample = i % hold == 0
+        sample = i % period == 0
         last = i == n_steps - 1
         changed = False
         stage = 0
