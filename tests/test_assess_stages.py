@@ -66,6 +66,22 @@ def test_damage_matches_eq8_for_one_axle_level():
     assert row.sigma_v_kpa.iloc[0] == pytest.approx(pavement.axle_stress_kpa(103.8, model))
 
 
+def test_reduction_is_nan_where_the_passive_train_ruts_nothing():
+    """A horizon without passes has no passive rut: its reduction is NaN (not 0/0's warning or
+    a -inf), the other horizons' reductions as before."""
+    import warnings
+
+    passes = pd.DataFrame({"pattern": ["weekday.day"] * 2, "horizon_years": [1, 10],
+                           "passes": [0, 1051200]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dmg = assess.damage_frame(SEGS, _wheel_loads(0.8), passes, ["passive", "sh"])
+    one = dmg[dmg.horizon_years == 1]
+    assert (one.delta_p_mm == 0).all() and one.reduction_vs_passive_pct.isna().all()
+    ten = dmg[(dmg.horizon_years == 10) & (dmg.strategy == "sh")]
+    assert (ten.reduction_vs_passive_pct > 0).all()
+
+
 def test_damage_decreases_with_dynamic_load_and_reduction_column():
     dmg = assess.damage_frame(SEGS, _wheel_loads(0.8), PASSES, ["passive", "sh"])
     p = dmg[dmg.strategy == "passive"].set_index(["segment_id", "horizon_years"]).delta_p_mm
