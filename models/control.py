@@ -479,10 +479,10 @@ _SH_ADD = _code(sh_add_law)
 _GH_ADD = _code(gh_add_law)
 _MIXED_SH_GH = _code(mixed_sh_gh_law)
 _IMPROVED = _code(improved_sh_gh_add_law)
+_CLIPPED = _code(clipped_hybrid_law)
 
 PASSIVE_CODE = _PASSIVE
 """The passive law's code: its damping never moves, so a kernel need not evaluate it."""
-_CLIPPED = _code(clipped_hybrid_law)
 
 
 def strategy_code(strategy: str) -> int:

@@ -1157,16 +1157,18 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
     inv_beta = 1.0 / tl_beta
     pos_a = np.zeros(n_un, dtype=np.bool_)
     sg_inv_beta = 1.0 / sg_beta
+    single = np.empty(n_e, dtype=np.bool_)  # a position of one offset (no wander)
+    for ie in range(n_e):
+        single[ie] = w_ptr[ie + 1] - w_ptr[ie] == 1
     for loc in range(n_loc):
         n_acc[:] = 0.0
         s_last[:] = 0.0
         for ie in range(n_e):
-            one = w_ptr[ie + 1] - w_ptr[ie] == 1
             for h in range(n_h):
                 for u in range(n_un):
                     l_gr[ie, h, u] = _log0(delta_gr[ie, h, u, loc])
                 l_top[ie, h] = _log0(top[ie, h, loc])
-                l_probe[ie, h] = probe[ie, h, loc] if one else _log0(probe[ie, h, loc])
+                l_probe[ie, h] = probe[ie, h, loc] if single[ie] else _log0(probe[ie, h, loc])
         for b in range(n_b):
             load = p[b, loc]
             ip0, ip1, wp = _bracket_1(log_loads, np.log(max(load, 1e-300)))
@@ -1188,7 +1190,7 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
                     d1 = (1.0 - wp) * slope_e[ie1, ip0, j, d] + wp * slope_e[ie1, ip1, j, d]
                     resp[j, d] = (he0 * v0 + he1 * d0 + he2 * v1 + he3 * d1) * scale
             for ie in range(n_e):
-                one = w_ptr[ie + 1] - w_ptr[ie] == 1
+                one = single[ie]
                 if n_sub > 0:
                     for s in range(n_sub):
                         s_eff[s] = 0.0
@@ -1243,12 +1245,11 @@ def _mepdg_blocks(values, slope, slope_e, log_loads, log_factors, load0, p, fact
                                                        n, sg_beta, sg_inv_beta, sg_rho)[0]
                         l_top[ie, h] = new_top
         for ie in range(n_e):
-            one = w_ptr[ie + 1] - w_ptr[ie] == 1
             for h in range(n_h):
                 for u in range(n_un):
                     delta_gr[ie, h, u, loc] = np.exp(l_gr[ie, h, u])
                 top[ie, h, loc] = np.exp(l_top[ie, h])
-                probe[ie, h, loc] = l_probe[ie, h] if one else np.exp(l_probe[ie, h])
+                probe[ie, h, loc] = l_probe[ie, h] if single[ie] else np.exp(l_probe[ie, h])
             for s in range(n_sub):
                 c = np.sign(s_last[ie, s]) * np.abs(s_last[ie, s]) ** expo
                 for h in range(n_h):

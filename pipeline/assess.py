@@ -350,10 +350,9 @@ def damage_frame(segments: Sequence[Segment], wheel_loads: pd.DataFrame,
     ref = df[df.strategy == "passive"].set_index(["segment_id", "horizon_years"])["delta_p_mm"]
     key = list(zip(df.segment_id, df.horizon_years))
     base = np.array([ref.get(k, np.nan) for k in key])
-    # no passive rut (no passes): the reduction is undefined, NaN
-    with np.errstate(divide="ignore", invalid="ignore"):
-        df["reduction_vs_passive_pct"] = np.where(
-            base > 0, 100.0 * (1.0 - df["delta_p_mm"].to_numpy() / base), np.nan)
+    from pipeline.damage import reduction_pct
+
+    df["reduction_vs_passive_pct"] = reduction_pct(df["delta_p_mm"].to_numpy(), base)
     return df[["strategy", "segment_id", "chainage_start_m", "chainage_end_m", "horizon_years",
                "passes", "static_load_kn", "dynamic_load_kn", "sigma_v_kpa", "delta_p_mm",
                "reduction_vs_passive_pct", "valid"]]

@@ -918,6 +918,13 @@ def esal(axle_load_n: np.ndarray, repetitions: np.ndarray) -> float:
     return float(per_loc.mean())
 
 
+def reduction_pct(value, base) -> np.ndarray:
+    """100 (1 - value / base) [%], without numpy's warnings: NaN where both are 0 (no passive
+    and no strategy distress, e.g. a horizon without passes) or the base is missing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 100.0 * (1.0 - np.asarray(value, dtype=float) / np.asarray(base, dtype=float))
+
+
 def with_reductions(df: pd.DataFrame) -> pd.DataFrame:
     """``reduction_vs_passive_pct`` of ``value`` against passive, same everything else."""
     if df.empty:
@@ -925,8 +932,7 @@ def with_reductions(df: pd.DataFrame) -> pd.DataFrame:
     keys = ["damage_model", "distress", "segment_id", "horizon_years", "wander_sd_m"]
     ref = df[df.strategy == "passive"].set_index(keys)["value"]
     base = np.array([ref.get(tuple(k), np.nan) for k in df[keys].itertuples(index=False)])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        df["reduction_vs_passive_pct"] = 100.0 * (1.0 - df["value"].to_numpy() / base)
+    df["reduction_vs_passive_pct"] = reduction_pct(df["value"].to_numpy(), base)
     return df
 
 
