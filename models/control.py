@@ -252,6 +252,31 @@ def add_wheel(z1dd, v_d, c_min, c_max):
     return c_max if z1dd * v_d < 0.0 else c_min
 
 
+# The mixed laws decide by the signs of products of what the sensors read, which change from
+# one sample and one corner to the next, so a processor mispredicts them as branches. Each
+# law here first selects the product whose sign decides (both candidates computed; a
+# selection conditioned on a floating-point comparison compiles to a blend, not a branch),
+# then compares it once: the improved law's call took 5 ns instead of 20 on random states,
+# and a train kernel step with 12 such corners 681 ns instead of 751 (bench/kernel_ab.py,
+# issue 15). The decisions are eqs 32-41's comparisons (-(x) > 0 exactly where x < 0), as
+# tests/test_control.py checks against the branches.
+
+@numba.njit(cache=True, inline="always")
+def _sh_add_sign(z2d, z2dd, v_d, b2):
+    """Positive where SH-ADD (eq 36) commands c_max: ADD's product z2'' v_d (eq 34) where
+    z2''^2 - b2^2 z2'^2 >= 0, else sky-hook's z2' v_d (eq 32)."""
+    use_add = z2dd * z2dd - b2 * b2 * z2d * z2d >= 0.0
+    return z2dd * v_d if use_add else z2d * v_d
+
+
+@numba.njit(cache=True, inline="always")
+def _gh_add_sign(z1d, z1dd, v_d, b1):
+    """Positive where GH-ADD (eq 40) commands c_max: ground-hook's -z1' v_d (eq 33) where
+    z1''^2 - b1^2 z1'^2 >= 0, else the wheel ADD's -z1'' v_d (eq 41)."""
+    use_gh = z1dd * z1dd - b1 * b1 * z1d * z1d >= 0.0
+    return -(z1d * v_d) if use_gh else -(z1dd * v_d)
+
+
 @numba.njit(cache=True, inline="always")
 def sh_add(z2d, z2dd, v_d, c_min, c_max, b2):
     """Mixed SH-ADD, eq 36 with b2^2: ADD if z2''^2 - b2^2 z2'^2 >= 0, else SH.
@@ -259,9 +284,7 @@ def sh_add(z2d, z2dd, v_d, c_min, c_max, b2):
     b2 [rad/s] = 2 pi w1 (eq 38). The printed ``beta_2 z2'^2`` is not dimensionally consistent;
     the squared crossover frequency is Savaresi & Spelta's (2007) form.
     """
-    if z2dd * z2dd - b2 * b2 * z2d * z2d >= 0.0:
-        return add_body(z2dd, v_d, c_min, c_max)
-    return sky_hook(z2d, v_d, c_min, c_max)
+    return c_max if _sh_add_sign(z2d, z2dd, v_d, b2) > 0.0 else c_min
 
 
 @numba.njit(cache=True, inline="always")
@@ -270,9 +293,7 @@ def gh_add(z1d, z1dd, v_d, c_min, c_max, b1):
 
     b1 [rad/s] = 2 pi w4 (eq 43).
     """
-    if z1dd * z1dd - b1 * b1 * z1d * z1d >= 0.0:
-        return ground_hook(z1d, v_d, c_min, c_max)
-    return add_wheel(z1dd, v_d, c_min, c_max)
+    return c_max if _gh_add_sign(z1d, z1dd, v_d, b1) > 0.0 else c_min
 
 
 @numba.njit(cache=True, inline="always")
@@ -347,9 +368,9 @@ def improved_sh_gh_add_law(z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2
     The paper leaves z1'' = 0 open; SH-ADD is used there (module docstring).
     """
     v_d = z2d - z1d
-    if z1dd < 0.0:
-        return gh_add(z1d, z1dd, v_d, c_min, c_max, b1)
-    return sh_add(z2d, z2dd, v_d, c_min, c_max, b2)
+    gh = _gh_add_sign(z1d, z1dd, v_d, b1)
+    sh = _sh_add_sign(z2d, z2dd, v_d, b2)
+    return c_max if (gh if z1dd < 0.0 else sh) > 0.0 else c_min
 
 
 @numba.njit(cache=True, inline="always")

@@ -112,6 +112,45 @@ def test_improved_eq45_picks_branch_by_wheel_acceleration():
     assert law("improved-sh-gh-add", **state, z1dd=-1.0) == law("gh-add", **state, z1dd=-1.0) == CMAX
 
 
+def _branchy(strategy, z2d, z1d, z2dd, z1dd):
+    """The mixed laws written as the paper's branches (eqs 36, 40, 45) over the single laws."""
+    v_d = z2d - z1d
+
+    def sh_add():
+        if z2dd * z2dd - B2 * B2 * z2d * z2d >= 0.0:
+            return control.add_body(z2dd, v_d, CMIN, CMAX)
+        return control.sky_hook(z2d, v_d, CMIN, CMAX)
+
+    def gh_add():
+        if z1dd * z1dd - B1 * B1 * z1d * z1d >= 0.0:
+            return control.ground_hook(z1d, v_d, CMIN, CMAX)
+        return control.add_wheel(z1dd, v_d, CMIN, CMAX)
+
+    if strategy == "sh-add":
+        return sh_add()
+    if strategy == "gh-add":
+        return gh_add()
+    return gh_add() if z1dd < 0.0 else sh_add()
+
+
+def test_branch_free_mixed_laws_decide_as_the_equations_branches():
+    # every sign and zero of each input, both sides of each crossover, and the crossovers
+    # themselves (where the tests' >= decides), plus random states
+    vals = (-0.3, -1e-3, -0.0, 0.0, 1e-3, 0.3)
+    states = [(a, b, c, d) for a in vals for b in vals for c in vals for d in vals]
+    for z2d, z1d in ((0.01, -0.02), (-0.01, 0.02)):
+        for k in (0.99, 1.0, 1.01):
+            states.append((z2d, z1d, k * B2 * abs(z2d), 0.0))
+            states.append((z2d, z1d, 0.0, -k * B1 * abs(z1d)))
+    rng = np.random.default_rng(7)
+    states += [tuple(x) for x in rng.standard_normal((2000, 4)) * (0.05, 0.05, 2.0, 20.0)]
+    for strategy in ("sh-add", "gh-add", "improved-sh-gh-add"):
+        for z2d, z1d, z2dd, z1dd in states:
+            got = law(strategy, z2d, z1d, z2dd=z2dd, z1dd=z1dd)
+            assert got == _branchy(strategy, z2d, z1d, z2dd, z1dd), (strategy, z2d, z1d, z2dd,
+                                                                     z1dd)
+
+
 def test_mixed_sh_gh_eq35_ground_term_opposes_wheel_velocity():
     u, g = control.MIXED_WEIGHT, CAR.c_max
     z2d, z1d = 0.05, -0.05  # v_d = 0.1, both terms active
