@@ -873,6 +873,10 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     # Adams-Bashforth 2's history: the previous step's velocities, accelerations, point
     # velocities and the damping they were taken with
     hist = False
+    # whether the history was taken at the last step with the damping then in force (cprev
+    # equal to the damping before this step's update, cb[0]), so that a step's damping change
+    # is the same for its first slope and the history: false after a held step
+    hist_fresh = True
     vprev = np.zeros(n)
     aprev = np.zeros(n)
     pvprev = np.zeros(npt)
@@ -994,7 +998,10 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                     kv[1, j] = kv[0, j]
                 if changed:
                     # same state as stage 0: only damper forces differ; add the accelerations
-                    # of their change (a damper's response to a unit force, dm_resp)
+                    # of their change (a damper's response to a unit force, dm_resp); for
+                    # Adams-Bashforth 2 the history's slope takes the same change here too
+                    # (see hist_fresh)
+                    fuse = scheme == 2 and hist and hist_fresh
                     for d in range(nd):
                         if cb[1, d] != cb[0, d]:
                             ia = dm_up[d]
@@ -1002,6 +1009,10 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             df = (cb[1, d] - cb[0, d]) * (pv[ia] - pv[ib])
                             for j in range(n):
                                 kv[1, j] -= df * dm_resp[d, j]
+                            if fuse:
+                                dfh = (cb[1, d] - cprev[d]) * (pvprev[ia] - pvprev[ib])
+                                for j in range(n):
+                                    aprev[j] -= dfh * dm_resp[d, j]
                             if full:
                                 # the generalised forces too, for the stored joint forces
                                 for k in range(3):
@@ -1198,6 +1209,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                 if held:
                     for t in range(nt):
                         rb[0, t] = rb[2, t]
+                    hist_fresh = False  # the damping may move while held, the history not
                     break
                 if rest_v > 0.0 and bx[cn] == bx[ci] and s1 == s0:
                     # standing: hold the state from the next step on once it is at rest
@@ -1208,7 +1220,8 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             break
                 if scheme == 2 and hist:
                     # Adams-Bashforth 2; first the history's slope with the damping now in force
-                    for d in range(nd):
+                    # (done above with this step's change unless a held step came between)
+                    for d in range(nd if not hist_fresh else 0):
                         if cb[1, d] != cprev[d]:
                             ia = dm_up[d]
                             ib = dm_lo[d]
@@ -1245,6 +1258,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         pvprev[p] = pv[p]
                     for d in range(nd):
                         cprev[d] = cb[1, d]
+                    hist_fresh = True
                     for t in range(nt):
                         rb[0, t] = rb[2, t]
                     sprev = s0
@@ -1259,6 +1273,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             pvprev[p] = pv[p]
                         for d in range(nd):
                             cprev[d] = cb[1, d]
+                        hist_fresh = True
                         sprev = s0
                         hist = True
                     for j in range(n):
