@@ -1089,16 +1089,14 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         c_new = damping_law(codes[d], pv[dm_up[d]], pv[dm_lo[d]], a_meas_up[d],
                                             a_meas_lo[d], dm_cp[d], dm_cmin[d], dm_cmax[d],
                                             dm_b1[d], dm_b2[d], u, gain[d])
-                        if dwell > 0:
-                            if level[d] > 0.0 and abs(c_new - c_cmd[d]) > level[d]:
-                                if i - last_switch[d] < dwell:
-                                    continue  # the valve has not dwelt long enough: hold
-                                switches[d] += 1
-                                last_switch[d] = i
-                        else:
-                            # the same count without a branch (whether a damper switches is
-                            # as unpredictable as the sensors' signs)
-                            switches[d] += (level[d] > 0.0) & (abs(c_new - c_cmd[d]) > level[d])
+                        # a switch, counted without a branch (whether a damper switches is
+                        # as unpredictable as the sensors' signs); only a dwell tests it
+                        sw = (level[d] > 0.0) & (abs(c_new - c_cmd[d]) > level[d])
+                        if dwell > 0 and sw:
+                            if i - last_switch[d] < dwell:
+                                continue  # the valve has not dwelt long enough: hold
+                            last_switch[d] = i
+                        switches[d] += sw
                         c_cmd[d] = c_new
                     if needs_acc:
                         # what the accelerometers read now (with the damping in force until now)
