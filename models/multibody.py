@@ -812,7 +812,8 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     written into the columns of ``trec``.
     rest_v, rest_a : the train at rest (0: never). Once the train stands (chainage and load
     signal the same at the next step) with every coordinate's velocity below ``rest_v`` and
-    acceleration below ``rest_a`` (SI, m or rad), the state is held until the train moves
+    acceleration below ``rest_a`` (SI, m or rad), the state is held from the next step on
+    (the step at which it is found at rest is integrated in full) until the train moves
     again: no right-hand side is evaluated, no controller sample taken, and every stored step
     repeats the last evaluation's outputs (tyre forces, sensors, sums, counts). The held state
     differs from the integrated one by less than the motion it would still have, about
@@ -948,6 +949,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     s1 = 0.0
     sm = 0.0
     held = False  # the state is at rest and held (see rest_v)
+    rest_next = False  # it is found at rest during this step: held from the next one
     period = n_steps + 1 if all_fixed else hold  # steps between controller samples
     for i in range(n_steps):
         if i + every + 1 - base >= filled and base + filled < n_steps:
@@ -1211,10 +1213,11 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                     break
                 if rest_v > 0.0 and bx[cn] == bx[ci] and s1 == s0:
                     # standing: hold the state from the next step on once it is at rest
-                    held = True
+                    # (this step still evaluates all its stages)
+                    rest_next = True
                     for j in range(n):
                         if abs(vb[0, j]) >= rest_v or abs(kv[1, j]) >= rest_a:
-                            held = False
+                            rest_next = False
                             break
                 if scheme == 2 and hist:
                     # Adams-Bashforth 2; first the history's slope with the damping now in force
@@ -1304,6 +1307,9 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                 for t in range(nt):
                     rb[0, t] = rb[2, t]
             stage += 1
+        if rest_next:
+            held = True
+            rest_next = False
     return drift, drift_v
 
 

@@ -121,3 +121,23 @@ def test_switching_law_held_at_rest_stays_within_its_own_sensitivity(setting, in
     stand_end = 11.0 + 25.0
     late = (free.t > stand_end - 5.0) & (free.t < stand_end)
     assert np.all(np.abs(free.floor_acceleration[:, late]) < 1e-6)  # at rest indeed
+
+
+@pytest.mark.parametrize("method", ["rk4", "rk2", "ab2"])
+def test_the_step_that_comes_to_rest_is_integrated_in_full(setting, method):
+    """The hold starts at the step after the one whose state is found at rest: that step
+    still evaluates all its stages, so the held state is the one the integrator reaches
+    without a hold, bit for bit (a hold decided within a step once skipped the Runge-Kutta
+    rules' later stages and advanced with the previous step's slopes)."""
+    p, left, right, _ = setting
+    traj = _trajectory(25.0, moving_after=False)
+    args = (p, "passive", left, right, traj, DT)
+    free = train.simulate(*args, integrator=method)
+    held = train.simulate(*args, integrator=method, hold_at_rest=True)
+    q = held.body_displacement
+    constant = np.flatnonzero(np.all(q[:, 1:] == q[:, :-1], axis=0))
+    assert constant.size > 0  # the hold took place
+    first = constant[0]       # the first held step's row holds the state the hold keeps
+    np.testing.assert_array_equal(q[:, :first + 1], free.body_displacement[:, :first + 1])
+    np.testing.assert_array_equal(held.wheel_displacement[:, :first + 1],
+                                  free.wheel_displacement[:, :first + 1])
