@@ -140,6 +140,10 @@ DAMAGE_MODELS = ("mepdg", "paper-layered", "paper")
 BACKGROUND_MODELS = ("arterial", "random", "routes")
 """Background traffic models of ``[sumo] background`` (:mod:`pipeline.demand`)."""
 
+TRAIN_ENTRIES = ("moving", "standing")
+"""How the train enters the route (``[sumo] train_entry``, :func:`pipeline.demand.routes_xml`):
+at the highest safe speed, or from rest."""
+
 VEHICLE_PRESETS = ("paper",)
 """Presets of ``[vehicle] preset``: ``paper`` is :meth:`models.train.TrainParams.from_paper`."""
 
@@ -231,6 +235,11 @@ SCHEMA = Table("", "route.toml", (
             "s", 300.0, 0),
         Key("depart_window_s", "float", "train departs U(0, window) after the warm-up", "s",
             90.0, 0),
+        Key("train_entry", "str", "how the train enters the route at its first edge: moving "
+            "(at the highest speed SUMO finds safe there, for the traffic ahead and the first "
+            "stop: a route that is a section of the line) or standing (from rest: a route that "
+            "begins where the trains start, a terminus)", "", "moving",
+            choices=TRAIN_ENTRIES),
         Key("max_trip_s", "float", "a trip longer than this is reported as stuck", "s", 1800.0,
             0, None, True),
         Key("max_signal_wait_s", "float", "a signal holding the train longer than this is an "
@@ -431,6 +440,7 @@ class SumoConfig:
     background: str = "arterial"
     fringe_factor: float = 5.0
     max_signal_wait_s: float = 180.0
+    train_entry: str = "moving"
 
     @property
     def route_dir(self) -> Path:
@@ -1007,7 +1017,7 @@ def _sumo(r: _Reader, s: dict, name: str, tt: TimetableConfig,
         depart_window_s=s["depart_window_s"], max_trip_s=s["max_trip_s"],
         cross_street_share=s["cross_street_share"], train=train, demand=tuple(demand),
         net=s["net"], background=background, fringe_factor=s["fringe_factor"],
-        max_signal_wait_s=s["max_signal_wait_s"])
+        max_signal_wait_s=s["max_signal_wait_s"], train_entry=s["train_entry"])
 
 
 def _vehicle(r: _Reader, v: dict) -> VehicleConfig:

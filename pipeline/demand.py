@@ -218,7 +218,16 @@ def background_vehicles(od: Sequence[tuple[float, tuple[str, ...]]], vehicles_pe
 
 def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
                 served: Sequence[tuple[str, float]], depart_lane: int = 0) -> str:
-    """The route file of one trip: the train (and the arterial model's cars, if any)."""
+    """The route file of one trip: the train (and the arterial model's cars, if any).
+
+    The train is inserted with its rear at the start of the route's first edge
+    (``departPos="base"``) at SUMO's ``departSpeed="max"`` when ``cfg.train_entry`` is
+    ``"moving"``: the highest speed that is safe there for the vehicles ahead and lets it stop
+    at its next stop, as a train running in service enters a section of its line. With
+    ``"standing"`` it starts from rest (``departSpeed="0"``), as at a terminus. A standing
+    start where the line does not start puts a spurious rut peak on the route's first metres,
+    which every pass would then accelerate over from rest.
+    """
     root = ET.Element("routes")
     if od:
         ET.SubElement(root, "vType", CAR_VTYPE)
@@ -231,7 +240,8 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
         veh = ET.SubElement(root, "vehicle", id=TRAIN_ID, type=TRAIN_TYPE_ID,
                             depart=f"{train_depart_s:.2f}", departLane=str(depart_lane),
                             departPos="base",
-                            departSpeed="0", arrivalPos="max")
+                            departSpeed="max" if cfg.train_entry == "moving" else "0",
+                            arrivalPos="max")
         ET.SubElement(veh, "route", edges=" ".join(cfg.route_edges))
         for stop_id, dwell in served:
             ET.SubElement(veh, "stop", busStop=stop_id, duration=f"{dwell:.3f}")

@@ -478,6 +478,8 @@ def _route_toml(name: str, title: str, route_id: str, direction: int, start, gtf
         "sample_trips = 3                     # seeds per pattern: the report's P50 / P95",
         "warmup_s = 300",
         "depart_window_s = 90",
+        "train_entry = \"moving\"               # enters in service; \"standing\" if the route "
+        "starts at a terminus",
         "max_trip_s = 1800",
         "max_signal_wait_s = 180              # validate's smoke run: a longer red is an error",
         "background = \"random\"               # SUMO randomTrips + duarouter, passenger cars",

@@ -25,7 +25,9 @@ Model
   (Poisson arrivals at the two ends and the cross streets, sumolib's shortest paths for the
   passenger class), ``random`` (SUMO's randomTrips.py + duarouter, seeded per trip) or the
   band's own ``routes`` file. Traffic runs ``warmup_s`` before the train's departure window.
-- The train (:class:`TrainVehicleType`) enters at the start of the first route edge at rest,
+- The train (:class:`TrainVehicleType`) enters at the start of the first route edge, moving
+  at the highest speed SUMO finds safe there or from rest (``[sumo] train_entry``,
+  :func:`pipeline.demand.routes_xml`),
   at ``warmup_s + U(0, depart_window_s)`` drawn from the seed, keeps to its lane (guided: the
   rightmost lane a bus may use, :func:`pipeline.sumo_network.train_lanes`; SUMO changes lanes
   only where the route needs it),

@@ -22,15 +22,16 @@ def blocks(lang: str) -> list[str]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Under one folder: an older succeeded run, the latest succeeded run (another pavement on
-    S01, so its damage differs), and a newer failed run, all of route 'demo'."""
+    """Under one folder: an older succeeded run, the latest succeeded run (a weak subgrade
+    under every arterial_ac segment, so the route's worst rut differs), and a newer failed run,
+    all of route 'demo'."""
     base = tmp_path_factory.mktemp("readme")
     route = small_route(base / "route", name="demo")
     out = base / "out"
     old, _ = assess.assess(route, out, strategies=["passive", "sh"], seeds=1, run_id="old")
     toml = route / "route.toml"
     toml.write_text(toml.read_text().replace('pavement = "arterial_ac"',
-                                             'pavement = "arterial_ac_weak_subgrade"', 1))
+                                             'pavement = "arterial_ac_weak_subgrade"'))
     new, _ = assess.assess(route, out, strategies=["passive", "sh"], seeds=1, run_id="new")
     (route / "gtfs" / "trips.txt").write_text("route_id\n")  # a broken feed: a failed run
     with pytest.raises(InputError):

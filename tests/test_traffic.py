@@ -377,3 +377,34 @@ def test_train_parameters_are_validated():
         TrainVehicleType(decel_m_s2=3.0, emergency_decel_m_s2=2.5)
     with pytest.raises(ConfigError, match="train.accel_m_s2 must be > 0"):
         TrainVehicleType(accel_m_s2=0)
+
+
+def test_train_enters_moving_by_default_and_from_rest_at_a_terminus(runs, cfg, tmp_path, cache):
+    """``[sumo] train_entry``: "moving" (the demo's, and the default) inserts the train at the
+    highest speed SUMO finds safe at the route's start, so the passes do not all accelerate
+    from rest over its first metres; "standing" starts it from rest, as at a terminus. Both
+    serve every stop (the moving entry still stops at ST01, 130-170 m in)."""
+    assert cfg.train_entry == "moving"
+    for pattern, trip, df in trips(runs):
+        v0 = df["speed_m_s"].iloc[0]
+        assert 3.0 < v0 <= cfg.train.max_speed_m_s + 1e-9, (pattern, trip, v0)
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", 'train_entry = "moving"', 'train_entry = "standing"')
+    standing = load_route(route).sumo
+    assert standing.train_entry == "standing"
+    df = traffic.simulate_trip(standing, "p", "weekday", "midday", 700, DWELL, BASE_SEED, cache)
+    assert df["speed_m_s"].iloc[0] == 0.0
+    assert df["speed_m_s"].iloc[1] == pytest.approx(standing.train.accel_m_s2 * 0.5)
+    assert [s for s in dict.fromkeys(df["stop_id"]) if s] == list(DWELL)
+    moving = runs[(runs["pattern"] == OFFPEAK["pattern"]) & (runs["trip"] == 0)]
+    # the same trip otherwise: the moving train reaches the first stop sooner
+    first = lambda d: d.loc[d["stop_id"] == "ST01", "time_s"].iloc[0]  # noqa: E731
+    assert first(moving) < first(df)
+
+
+def test_unknown_train_entry_is_named_with_the_allowed_values(tmp_path):
+    route = copy_route(tmp_path)
+    edit(route / "route.toml", 'train_entry = "moving"', 'train_entry = "rolling"')
+    with pytest.raises(ConfigError, match=r"field 'sumo\.train_entry': allowed values moving, "
+                                          r"standing; got 'rolling'"):
+        load_route(route)
