@@ -874,10 +874,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     # Adams-Bashforth 2's history: the previous step's velocities, accelerations, point
     # velocities and the damping they were taken with
     hist = False
-    # whether the history was taken at the last step with the damping then in force (cprev
-    # equal to the damping before this step's update, cb[0]), so that a step's damping change
-    # is the same for its first slope and the history: false after a held step
-    hist_fresh = True
     vprev = np.zeros(n)
     aprev = np.zeros(n)
     pvprev = np.zeros(npt)
@@ -1001,9 +997,10 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                 if changed:
                     # same state as stage 0: only damper forces differ; add the accelerations
                     # of their change (a damper's response to a unit force, dm_resp); for
-                    # Adams-Bashforth 2 the history's slope takes the same change here too
-                    # (see hist_fresh)
-                    fuse = scheme == 2 and hist and hist_fresh
+                    # Adams-Bashforth 2 the history's slope takes the same change here too: it
+                    # was taken with the damping before this update (cprev equals cb[0]: only
+                    # an evaluated step moves the damping, a held one does not)
+                    fuse = scheme == 2 and hist
                     for d in range(nd):
                         if cb[1, d] != cb[0, d]:
                             ia = dm_up[d]
@@ -1209,7 +1206,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                 if held:
                     for t in range(nt):
                         rb[0, t] = rb[2, t]
-                    hist_fresh = False  # the damping may move while held, the history not
                     break
                 if rest_v > 0.0 and bx[cn] == bx[ci] and s1 == s0:
                     # standing: hold the state from the next step on once it is at rest
@@ -1220,15 +1216,8 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             rest_next = False
                             break
                 if scheme == 2 and hist:
-                    # Adams-Bashforth 2; first the history's slope with the damping now in force
-                    # (done above with this step's change unless a held step came between)
-                    for d in range(nd if not hist_fresh else 0):
-                        if cb[1, d] != cprev[d]:
-                            ia = dm_up[d]
-                            ib = dm_lo[d]
-                            df = (cb[1, d] - cprev[d]) * (pvprev[ia] - pvprev[ib])
-                            for j in range(n):
-                                aprev[j] -= df * dm_resp[d, j]
+                    # Adams-Bashforth 2 (the history's slope already has the damping now in
+                    # force, with this step's first slope)
                     # the load signal (known ahead) by the trapezoid rule over the step instead
                     # of extrapolated: AB2's velocity step plus dt/2 times the accelerations of
                     # its second difference, so that a jump of the signal at a step's start (a
@@ -1259,7 +1248,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                         pvprev[p] = pv[p]
                     for d in range(nd):
                         cprev[d] = cb[1, d]
-                    hist_fresh = True
                     for t in range(nt):
                         rb[0, t] = rb[2, t]
                     sprev = s0
@@ -1274,7 +1262,6 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                             pvprev[p] = pv[p]
                         for d in range(nd):
                             cprev[d] = cb[1, d]
-                        hist_fresh = True
                         sprev = s0
                         hist = True
                     for j in range(n):
