@@ -1,7 +1,7 @@
 """SUMO's cost per trip on a generated long route, per background demand (issue 15).
 
 Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
-[--seed 0]``.
+[--seed 0] [--section-km 4]``.
 
 Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
 corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
@@ -11,11 +11,17 @@ the wall time of each trip, the train's trip time, the vehicles in the network a
 whether SUMO was still inserting cars late (``pending``: the demand is beyond what the
 signals let in). The trip's cost grows with the vehicles SUMO moves: with the demand and,
 once the corridor saturates, with its queues.
+
+``--section-km L``: the trip in sections of about L km (``[sumo] section_m``), each a SUMO
+simulation of its own in a worker process (as the stage runs them), with the traffic of its
+stretch only; prints the sections instead of the end-of-run counts (``in net`` and
+``pending`` are those of one in-process simulation).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import os
 import sys
@@ -41,6 +47,8 @@ def main(argv=None) -> int:
     ap.add_argument("--demands", default="400,700,1000,1350,1600",
                     help="vehicles_per_hour values, comma-separated")
     ap.add_argument("--seed", type=int, default=0, help="traffic seed of every trip")
+    ap.add_argument("--section-km", type=float, default=0.0,
+                    help="simulate each trip in sections of about this length (0: whole)")
     args = ap.parse_args(argv)
     import pipeline.sumo_trip as sumo_trip
     import pipeline.traffic as traffic
@@ -50,7 +58,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = gen.generate(os.path.join(tmp, "route"),
                               gen.RouteSpec(args.length_km, day_types=1, bands=1))
-        cfg = traffic.as_sumo_config(folder)
+        cfg = dataclasses.replace(traffic.as_sumo_config(folder),
+                                  section_m=1000.0 * args.section_km)
         net = build_network(cfg, os.path.join(tmp, "cache"))
         geo = geometry_on(cfg, net)
         dwell = {s: 20.0 for s in geo.stops}
@@ -60,8 +69,17 @@ def main(argv=None) -> int:
               f"{'pending':>8s}")
         total = 0.0
         for vph in (float(v) for v in args.demands.split(",")):
-            spec = traffic._prepare(folder, "bench", vph, dwell, args.seed,
+            spec = traffic._prepare(cfg, "bench", vph, dwell, args.seed,
                                     os.path.join(tmp, "cache"))
+            if spec.splits:
+                t0 = time.perf_counter()
+                out = traffic._run_in_worker(spec)
+                wall = time.perf_counter() - t0
+                trip = float(out["time_s"][-1])
+                total += wall
+                print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
+                      f"{len(spec.splits) + 1:>7d} sections, cut at {', '.join(spec.splits)}")
+                continue
             seen = {}
             drive = sumo_trip._drive
 

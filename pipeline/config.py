@@ -242,6 +242,16 @@ SCHEMA = Table("", "route.toml", (
             choices=TRAIN_ENTRIES),
         Key("max_trip_s", "float", "a trip longer than this is reported as stuck", "s", 1800.0,
             0, None, True),
+        Key("section_m", "float", "simulate each trip in sections of about this length, cut "
+            "at served stops, each a SUMO simulation with the arterial traffic of its own "
+            "stretch (section_overlap_m more at each end): SUMO's cost then grows with the "
+            "route's length, not its square. The same trips as one simulation while the "
+            "corridor passes its demand; at demands its junctions cannot pass, each section's "
+            "ends let the whole demand in, and its queues grow with warmup_s (docs/new_route.md)."
+            " 0: the whole route in one simulation; background arterial only", "m", 0.0, 0),
+        Key("section_overlap_m", "float", "with section_m: a section's background traffic "
+            "extends this far beyond its two ends (the queues and platoons of the junctions "
+            "next to it)", "m", 1000.0, 0),
         Key("max_signal_wait_s", "float", "a signal holding the train longer than this is an "
             "error of validate's smoke run (the network's signal plan)", "s", 180.0, 0, None,
             True),
@@ -441,6 +451,8 @@ class SumoConfig:
     fringe_factor: float = 5.0
     max_signal_wait_s: float = 180.0
     train_entry: str = "moving"
+    section_m: float = 0.0
+    section_overlap_m: float = 1000.0
 
     @property
     def route_dir(self) -> Path:
@@ -981,6 +993,10 @@ def _sumo(r: _Reader, s: dict, name: str, tt: TimetableConfig,
         r.fail("sumo.net", "is missing: give a built network (net = \"city.net.xml\") or the "
                            "plain-XML nodes and edges files")
     background = s["background"] or ("random" if s["net"] is not None else "arterial")
+    if s["section_m"] > 0 and background != "arterial":
+        r.fail("sumo.section_m", f"sections need sumo.background = \"arterial\" (each section "
+                                 f"draws the corridor model's traffic of its own stretch); here "
+                                 f"{background!r}: set section_m = 0 or use the arterial model")
     dnames = [d.name for d in tt.day_types]
     bnames = [b.name for b in tt.time_bands]
     demand = []
@@ -1017,7 +1033,8 @@ def _sumo(r: _Reader, s: dict, name: str, tt: TimetableConfig,
         depart_window_s=s["depart_window_s"], max_trip_s=s["max_trip_s"],
         cross_street_share=s["cross_street_share"], train=train, demand=tuple(demand),
         net=s["net"], background=background, fringe_factor=s["fringe_factor"],
-        max_signal_wait_s=s["max_signal_wait_s"], train_entry=s["train_entry"])
+        max_signal_wait_s=s["max_signal_wait_s"], train_entry=s["train_entry"],
+        section_m=s["section_m"], section_overlap_m=s["section_overlap_m"])
 
 
 def _vehicle(r: _Reader, v: dict) -> VehicleConfig:

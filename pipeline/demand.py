@@ -205,19 +205,70 @@ def _od_table(net_file: str, _mtime_ns: int, _size: int, route_edges: tuple[str,
 
 
 def background_vehicles(od: Sequence[tuple[float, tuple[str, ...]]], vehicles_per_hour: float,
-                         horizon_s: float, rng: np.random.Generator) -> list[tuple[float, int]]:
-    """Poisson arrivals over ``[0, horizon_s)``: (depart [s], route index), by depart."""
+                         horizon_s: float, rng: np.random.Generator,
+                         start_s: float = 0.0) -> list[tuple[float, int]]:
+    """Poisson arrivals over ``[start_s, horizon_s)``: (depart [s], route index), by depart."""
     rates = np.array([r for r, _ in od]) * vehicles_per_hour / 3600.0
-    if rates.sum() <= 0:
+    if rates.sum() <= 0 or horizon_s <= start_s:
         return []
-    n = int(rng.poisson(rates.sum() * horizon_s))
-    departs = np.sort(rng.uniform(0.0, horizon_s, size=n))
+    n = int(rng.poisson(rates.sum() * (horizon_s - start_s)))
+    departs = np.sort(rng.uniform(start_s, horizon_s, size=n))
     routes = rng.choice(len(od), size=n, p=rates / rates.sum())
     return list(zip(departs.tolist(), routes.tolist()))
 
 
+def window_od(od: Sequence[tuple[float, tuple[str, ...]]], net_file, geometry, lo_m: float,
+              hi_m: float) -> tuple[tuple[float, tuple[str, ...]], ...]:
+    """The arterial table :func:`od_table` clipped to the stretch ``[lo_m, hi_m]`` of the
+    route's chainage: each path's part inside it, with the path's rate; equal parts merged.
+
+    A node's chainage is its own on the route (the start of the route edge leaving it), or that
+    of the nearest route node by links for the others (a cross street's fringe node has its
+    junction's). An edge is inside when both its nodes are. A path entering the stretch at its
+    upstream end starts on the first edge inside it, so each section of a sectioned trip
+    (``[sumo] section_m``) carries the flows the whole corridor's table gives there, the
+    arterial's ``vehicles_per_hour`` on every section included (:func:`od_table`'s turning
+    model), with the stretch's own cross streets.
+    """
+    net = read_net(str(net_file))
+    chain: dict[str, float] = {}
+    for e in geometry.route_edges:
+        chain.setdefault(net.getEdge(e).getFromNode().getID(), float(geometry.edge_start_m[e]))
+    chain.setdefault(net.getEdge(geometry.route_edges[-1]).getToNode().getID(),
+                     float(geometry.length_m))
+    frontier = list(chain)
+    while frontier:  # breadth first from the route's nodes
+        nxt = []
+        for nid in frontier:
+            node = net.getNode(nid)
+            for e in list(node.getOutgoing()) + list(node.getIncoming()):
+                for m in (e.getFromNode().getID(), e.getToNode().getID()):
+                    if m not in chain:
+                        chain[m] = chain[nid]
+                        nxt.append(m)
+        frontier = nxt
+
+    def inside(eid: str) -> bool:
+        e = net.getEdge(eid)
+        a = chain.get(e.getFromNode().getID())
+        b = chain.get(e.getToNode().getID())
+        return a is not None and b is not None and lo_m <= a <= hi_m and lo_m <= b <= hi_m
+
+    merged: dict[tuple[str, ...], float] = {}
+    for rate, edges in od:
+        run: list[str] = []
+        for eid in list(edges) + [None]:
+            if eid is not None and inside(eid):
+                run.append(eid)
+            elif run:
+                merged[tuple(run)] = merged.get(tuple(run), 0.0) + rate
+                run = []
+    return tuple((rate, edges) for edges, rate in merged.items())
+
+
 def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
-                served: Sequence[tuple[str, float]], depart_lane: int = 0) -> str:
+               served: Sequence[tuple[str, float]], depart_lane: int = 0,
+               resume: tuple[str, float, Sequence[str]] | None = None) -> str:
     """The route file of one trip: the train (and the arterial model's cars, if any).
 
     The train is inserted with its rear at the start of the route's first edge
@@ -227,6 +278,13 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
     ``"standing"`` it starts from rest (``departSpeed="0"``), as at a terminus. A standing
     start where the line does not start puts a spurious rut peak on the route's first metres,
     which every pass would then accelerate over from rest.
+
+    ``resume = (stop_id, until_s, edges)``: a later section of a sectioned trip. The train is
+    inserted standing at that bus stop (``departPos="stop"``), drives ``edges`` (from the
+    stop's edge to the route's end) and leaves the stop at ``until_s``, the step before the
+    one at which it moved off in the previous section (SUMO moves a vehicle one step after its
+    stop's end: the same trajectory, to round-off, with the same traffic); ``served`` are the
+    stops after it.
     """
     root = ET.Element("routes")
     if od:
@@ -237,12 +295,18 @@ def routes_xml(cfg: SumoConfig, od, vehicles, train_depart_s: float,
     train_written = False
 
     def add_train() -> None:
+        if resume is None:
+            pos, speed, edges = "base", "max" if cfg.train_entry == "moving" else "0", \
+                cfg.route_edges
+        else:
+            pos, speed, edges = "stop", "0", resume[2]
         veh = ET.SubElement(root, "vehicle", id=TRAIN_ID, type=TRAIN_TYPE_ID,
                             depart=f"{train_depart_s:.2f}", departLane=str(depart_lane),
-                            departPos="base",
-                            departSpeed="max" if cfg.train_entry == "moving" else "0",
-                            arrivalPos="max")
-        ET.SubElement(veh, "route", edges=" ".join(cfg.route_edges))
+                            departPos=pos, departSpeed=speed, arrivalPos="max")
+        ET.SubElement(veh, "route", edges=" ".join(edges))
+        if resume is not None:
+            ET.SubElement(veh, "stop", busStop=resume[0], duration="0",
+                          until=f"{resume[1]:.3f}")
         for stop_id, dwell in served:
             ET.SubElement(veh, "stop", busStop=stop_id, duration=f"{dwell:.3f}")
 

@@ -76,6 +76,13 @@ class TripPlan:
         The route needs a lane change somewhere (else the train keeps to its lane).
     net_file, additional : str
         SUMO's input files, for messages.
+    chainage_offset_m : float
+        Route chainage [m] of the start of ``first_edge`` (a section of a trip that begins
+        beyond the route's first edge, :func:`pipeline.traffic.simulate_trip`): the recorded
+        chainages are the route's.
+    end_stop : str
+        A section that ends at a bus stop: the recording ends as the train moves off from it
+        (that step's row is the next section's first), and ``run_trip`` gives ``_split_s``.
     """
 
     sumo_args: tuple[str, ...]
@@ -90,6 +97,8 @@ class TripPlan:
     lane_changes: bool = False
     net_file: str = ""
     additional: str = ""
+    chainage_offset_m: float = 0.0
+    end_stop: str = ""
 
 
 class TripFailed(Exception):
@@ -128,8 +137,10 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
     -------
     dict
         The :data:`TRAJECTORY_COLUMNS` as arrays (``edge`` and ``stop_id`` of dtype object),
-        ``_insert_s`` (the train's insertion time [s], a one-element array) and
-        ``_signal_waits`` (a list of :class:`SignalWait`).
+        ``_insert_s`` (the train's insertion time [s], a one-element array),
+        ``_signal_waits`` (a list of :class:`SignalWait`) and, with ``plan.end_stop``,
+        ``_split_s``: the times [s] the train came to stand at that stop and moved off from it
+        (the moving row, not recorded here).
 
     Raises
     ------
@@ -156,7 +167,7 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
         else:
             failure = None
             try:
-                rows, t0, waits = _drive(libsumo, plan)
+                rows, t0, waits, split = _drive(libsumo, plan)
             except libsumo.TraCIException as exc:
                 failure = TripFailed(f"SUMO failed ({plan.what}): {exc}")
             except TripFailed as exc:
@@ -176,6 +187,8 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
     out["stop_id"] = np.asarray(cols[5], dtype=object)
     out["_insert_s"] = np.asarray([t0])
     out["_signal_waits"] = waits
+    if plan.end_stop:
+        out["_split_s"] = np.asarray(split, dtype=float)
     return out
 
 
@@ -210,7 +223,8 @@ def _drive(libsumo, plan: TripPlan):
 
     Also records every wait of the train at a signal (:class:`SignalWait`: standing still off a
     platform just before a signal's stop line), so that a signal plan holding the train is named
-    as the cause instead of "gridlock".
+    as the cause instead of "gridlock". With ``plan.end_stop`` it ends at the first step at
+    which the train moves after standing at that stop (without that step's row).
     """
     v, sim = libsumo.vehicle, libsumo.simulation
     what = plan.what
@@ -218,6 +232,7 @@ def _drive(libsumo, plan: TripPlan):
     waits: list[SignalWait] = []
     stand: dict | None = None  # current standstill off a bus stop: since, chainage, tls
     t0 = odo0 = pos0 = None
+    arrived_end: float | None = None   # when the train came to stand at plan.end_stop
     while True:
         libsumo.simulationStep()
         now = sim.getTime()
@@ -232,7 +247,10 @@ def _drive(libsumo, plan: TripPlan):
             if stand is not None and stand.get("tls"):
                 waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
                                         stand["since"] - t0))
-            return rows, t0, waits
+            if plan.end_stop:
+                raise TripFailed(f"the train left the route without stopping at bus stop "
+                                 f"{plan.end_stop!r}, where this section ends ({what})")
+            return rows, t0, waits, None
         if t0 is None:
             if TRAIN_ID not in sim.getDepartedIDList():
                 if now > plan.horizon_s:
@@ -241,7 +259,8 @@ def _drive(libsumo, plan: TripPlan):
                         f"within {plan.max_trip_s:g} s ({what}): its entry lane stays blocked"
                     )
                 continue
-            t0, odo0, pos0 = now, v.getDistance(TRAIN_ID), v.getLanePosition(TRAIN_ID)
+            t0, odo0 = now, v.getDistance(TRAIN_ID)
+            pos0 = plan.chainage_offset_m + v.getLanePosition(TRAIN_ID)
             # guided: keeps to its lane; strategic changes only where the route needs one
             v.setLaneChangeMode(TRAIN_ID, 0 if not plan.lane_changes else 513)
         elif now - t0 > plan.max_trip_s:
@@ -258,6 +277,15 @@ def _drive(libsumo, plan: TripPlan):
             stops = v.getStops(TRAIN_ID, 1)
             stop_id = stops[0].stoppingPlaceID if stops else ""
         speed = v.getSpeed(TRAIN_ID)
+        if plan.end_stop:
+            if at_stop and stop_id == plan.end_stop:
+                if arrived_end is None:
+                    arrived_end = now
+            elif arrived_end is not None and speed > 0.0:
+                if stand is not None and stand.get("tls"):
+                    waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
+                                            stand["since"] - t0))
+                return rows, t0, waits, (arrived_end, now)
         chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
         if speed < 0.1 and not at_stop:
             signal = _signal_ahead(plan.signals, chain)

@@ -33,6 +33,10 @@ Model
   only where the route needs it),
   stops at each ``<busStop>`` given a dwell (front at the platform's far end) for that dwell,
   and leaves the network at the end of the last route edge.
+- ``[sumo] section_m > 0``: each trip runs as several SUMO simulations, cut at served stops
+  (:func:`section_stops`), each with the arterial traffic of its own stretch
+  (:func:`pipeline.demand.window_od`) and joined where the train moved off the stop
+  (:func:`_join_sections`); the train alone drives the same trajectory as in one simulation.
 - Chainage is the position of the train's front [m] along ``route_edges``, from the start of
   the first edge (junction lanes included), the reference of ``route.toml`` chainages. It comes
   from SUMO's odometer, so it never decreases; the first value is about the train's length.
@@ -69,6 +73,7 @@ from pipeline.demand import (
     random_background,
     routes_xml,
     sumo_attributes,
+    window_od,
 )
 from pipeline.sumo_network import (
     BusStop,
@@ -131,6 +136,45 @@ class _TripSpec:
     smoke: bool = False             # the train alone (validate's smoke run)
     signals: tuple = ()             # Signal records of the route, for messages
     lane_changes: bool = False      # the route needs a lane change somewhere
+    geometry: RouteGeometry | None = None
+    splits: tuple[str, ...] = ()    # bus stops between sections ([sumo] section_m)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Section:
+    """One section of a sectioned trip (:func:`section_stops`): its index, the stop it starts
+    from (with the times the train stood and moved off there in the previous section) and the
+    stop it ends at ("" for the last)."""
+
+    index: int
+    start_stop: str = ""
+    arrive_s: float = 0.0
+    move_s: float = 0.0
+    end_stop: str = ""
+
+
+def section_stops(cfg: SumoConfig, geometry: RouteGeometry,
+                  served: tuple[tuple[str, float], ...]) -> tuple[str, ...]:
+    """The served stops at which a trip is cut into sections (``[sumo] section_m``).
+
+    The route is cut into ``n = round(length / section_m)`` sections (at least one): for each
+    ``k = 1 .. n - 1`` the served stop with a dwell (the train stands there, so the two
+    sections join at rest) whose platform end is nearest to ``k x length / n``, each cut
+    beyond the previous one. None with ``section_m = 0``.
+    """
+    if cfg.section_m <= 0:
+        return ()
+    n = max(1, round(geometry.length_m / cfg.section_m))
+    cands = [(geometry.stops[s].end_m, s) for s, dwell in served if dwell > 0]
+    cuts: list[str] = []
+    prev = 0.0
+    for k in range(1, n):
+        later = [c for c in cands if c[0] > prev]
+        if not later:
+            break
+        prev, stop = min(later, key=lambda c: abs(c[0] - k * geometry.length_m / n))
+        cuts.append(stop)
+    return tuple(cuts)
 
 
 def _check_dwell(cfg: SumoConfig, geometry: RouteGeometry, dwell_s: Mapping[str, float],
@@ -172,10 +216,22 @@ def _prepare(route, pattern: str, vehicles_per_hour: float, dwell_s: Mapping[str
             routes = cfg.demand_of(day_type, band).routes
     lane = int(geometry.lanes[cfg.route_edges[0]].rsplit("_", 1)[1])
     return _TripSpec(cfg, net_file, od, served, str(pattern), float(vehicles_per_hour),
-                     int(seed), lane, routes, smoke, geometry.signals, bool(geometry.lane_changes))
+                     int(seed), lane, routes, smoke, geometry.signals, bool(geometry.lane_changes),
+                     geometry, section_stops(cfg, geometry, served))
 
 
-def _trip_plan(spec: _TripSpec, folder: Path) -> tuple[TripPlan, float]:
+def _section_window(spec: _TripSpec, sec: _Section) -> tuple[float, float]:
+    """The chainage stretch [m] whose background traffic a section simulates: from its start
+    stop to its end stop (the route's ends for the first and last), ``section_overlap_m``
+    beyond each."""
+    geo, cfg = spec.geometry, spec.cfg
+    lo = geo.stops[sec.start_stop].end_m if sec.start_stop else 0.0
+    hi = geo.stops[sec.end_stop].end_m if sec.end_stop else geo.length_m
+    return lo - cfg.section_overlap_m, hi + cfg.section_overlap_m
+
+
+def _trip_plan(spec: _TripSpec, folder: Path,
+               section: _Section | None = None) -> tuple[TripPlan, float]:
     """Draw the trip's traffic from its seed, write its route files into ``folder`` and give
     the worker's :class:`~pipeline.sumo_trip.TripPlan` and the train's planned departure [s].
 
@@ -183,17 +239,44 @@ def _trip_plan(spec: _TripSpec, folder: Path) -> tuple[TripPlan, float]:
     :mod:`pipeline.sumo_trip`. The random streams are the seed's: the train's departure offset
     from ``[seed, 0]``, the background vehicles (and ``randomTrips.py``'s seed) from
     ``[seed, 1]``, SUMO's own from ``seed``.
+
+    ``section``: one section of a sectioned trip (``[sumo] section_m``). Its background is the
+    arterial table's part within the section's stretch (:func:`pipeline.demand.window_od`),
+    drawn from ``[seed, 1, k]`` for section ``k > 0`` (SUMO's seed ``seed + k``), from
+    ``warmup_s`` before the train stood at its start stop in the previous section (SUMO's
+    clock is the trip's: the signals are in the same phases); the train is inserted standing
+    at that stop then and moves off when it did there.
     """
     cfg = spec.cfg
-    train_rng = np.random.default_rng([spec.seed, 0])
-    traffic_rng = np.random.default_rng([spec.seed, 1])
-    depart = cfg.warmup_s + float(train_rng.uniform(0.0, cfg.depart_window_s))
-    if spec.smoke:
-        depart = 0.0
+    k = section.index if section is not None else 0
+    od = spec.od
+    if section is not None and od:
+        od = window_od(od, spec.net_file, spec.geometry, *_section_window(spec, section))
+    served, resume, offset, first_edge = spec.served, None, 0.0, cfg.route_edges[0]
+    lane = spec.depart_lane
+    if k == 0:
+        train_rng = np.random.default_rng([spec.seed, 0])
+        traffic_rng = np.random.default_rng([spec.seed, 1])
+        depart = cfg.warmup_s + float(train_rng.uniform(0.0, cfg.depart_window_s))
+        if spec.smoke:
+            depart = 0.0
+        begin = 0.0
+    else:
+        traffic_rng = np.random.default_rng([spec.seed, 1, k])
+        stop = spec.geometry.stops[section.start_stop]
+        edges = cfg.route_edges[cfg.route_edges.index(stop.edge):]
+        resume = (stop.stop_id, section.move_s - cfg.step_length_s, edges)
+        order = list(spec.geometry.stops)
+        served = tuple((s, d) for s, d in spec.served
+                       if order.index(s) > order.index(stop.stop_id))
+        offset, first_edge = float(spec.geometry.edge_start_m[stop.edge]), stop.edge
+        lane = int(stop.lane.rsplit("_", 1)[1])
+        depart = section.arrive_s
+        begin = max(0.0, depart - (0.0 if spec.smoke else cfg.warmup_s))
     horizon = depart + cfg.max_trip_s
-    vehicles = background_vehicles(spec.od, spec.vehicles_per_hour, horizon, traffic_rng)
+    vehicles = background_vehicles(od, spec.vehicles_per_hour, horizon, traffic_rng, begin)
     rou = folder / "trip.rou.xml"
-    rou.write_text(routes_xml(cfg, spec.od, vehicles, depart, spec.served, spec.depart_lane),
+    rou.write_text(routes_xml(cfg, od, vehicles, depart, served, lane, resume),
                    encoding="utf-8")
     route_files = [rou]
     if spec.routes is not None:
@@ -207,22 +290,26 @@ def _trip_plan(spec: _TripSpec, folder: Path) -> tuple[TripPlan, float]:
         sumo_binary("sumo"), "--net-file", str(spec.net_file),
         "--additional-files", str(cfg.additional),
         "--route-files", ",".join(str(f) for f in route_files),
-        "--step-length", f"{cfg.step_length_s:g}", "--seed", str(spec.seed % 2**31),
+        "--step-length", f"{cfg.step_length_s:g}", "--seed", str((spec.seed + k) % 2**31),
         # the insertion check fires at horizon, the trip check max_trip_s after insertion
-        "--begin", "0", "--end", f"{horizon + cfg.max_trip_s + 60:.1f}",
+        "--begin", f"{begin:.2f}", "--end", f"{horizon + cfg.max_trip_s + 60:.1f}",
         "--tls.yellow.min-decel", f"{cfg.train.decel_m_s2:g}",
         "--time-to-teleport", "300", "--collision.action", "warn",
         "--no-step-log", "true", "--no-warnings", "true", "--verbose", "false",
         "--duration-log.disable", "true",
     )
+    what = f"pattern {spec.pattern!r}, seed {spec.seed}"
+    if section is not None:
+        what += f", section {k + 1} of {len(spec.splits) + 1}" + (
+            f" from bus stop {section.start_stop!r}" if section.start_stop else "")
     plan = TripPlan(
-        sumo_args=args, log_file=str(folder / "sumo-stderr.log"),
-        what=f"pattern {spec.pattern!r}, seed {spec.seed}",
-        vehicles_per_hour=spec.vehicles_per_hour, first_edge=cfg.route_edges[0],
+        sumo_args=args, log_file=str(folder / "sumo-stderr.log"), what=what,
+        vehicles_per_hour=spec.vehicles_per_hour, first_edge=first_edge,
         horizon_s=horizon, max_trip_s=cfg.max_trip_s, max_signal_wait_s=cfg.max_signal_wait_s,
         signals=tuple((sig.tls_id, float(sig.chainage_m)) for sig in spec.signals),
         lane_changes=spec.lane_changes, net_file=str(spec.net_file),
-        additional=str(cfg.additional),
+        additional=str(cfg.additional), chainage_offset_m=offset,
+        end_stop=section.end_stop if section is not None else "",
     )
     return plan, depart
 
@@ -230,6 +317,9 @@ def _trip_plan(spec: _TripSpec, folder: Path) -> tuple[TripPlan, float]:
 def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
     """Run one trip's SUMO simulation in this process (benchmarks; the stage uses
     :func:`_run_in_worker`): libsumo must not have run a simulation in this process before."""
+    if spec.splits:
+        raise ValueError("a sectioned trip ([sumo] section_m) runs one SUMO simulation per "
+                         "section, each in a process of its own: use _run_in_worker")
     with tempfile.TemporaryDirectory(prefix="trackwear-trip-") as tmp:
         plan, depart = _trip_plan(spec, Path(tmp))
         try:
@@ -253,11 +343,67 @@ def _run_in_worker(spec: _TripSpec) -> dict[str, np.ndarray]:
     A plain subprocess of this interpreter rather than ``multiprocessing``: it also works from
     daemonic processes (``multiprocessing.Pool`` and Dask workers may not have children), from
     any thread, and does not re-import the caller's ``__main__``. Every trip gets a fresh
-    process, so libsumo never runs two simulations in one process.
+    process, so libsumo never runs two simulations in one process. A sectioned trip runs its
+    sections one after the other, a process each, and joins them (:func:`_join_sections`).
     """
+    if not spec.splits:
+        return _run_plan_in_worker(spec, None)
+    sec = _Section(0, end_stop=spec.splits[0])
+    pieces = []
+    for k in range(len(spec.splits) + 1):
+        out = _run_plan_in_worker(spec, sec)
+        pieces.append((sec, out))
+        if k < len(spec.splits):
+            arrive, move = (float(x) for x in out["_split_s"])
+            sec = _Section(k + 1, spec.splits[k], arrive, move,
+                           spec.splits[k + 1] if k + 1 < len(spec.splits) else "")
+    return _join_sections(pieces, spec.cfg.step_length_s)
+
+
+def _join_sections(pieces, step_s: float) -> dict[str, np.ndarray]:
+    """One trajectory from a sectioned trip's sections: each section's rows from the step at
+    which the train moved off its start stop in the previous section (the previous section's
+    rows end just before it), on the first section's clock. A train inserted at its start stop
+    later than that step (a car stood on its place) stood there meanwhile: those steps are
+    filled at rest."""
+    first = pieces[0][1]
+    t0 = float(first["_insert_s"][0])
+    cols = {c: [] for c in TRAJECTORY_COLUMNS}
+    waits: list[SignalWait] = []
+    for sec, out in pieces:
+        ins = float(out["_insert_s"][0])
+        t = np.asarray(out["time_s"]) + ins  # the trip's clock
+        keep = slice(None) if sec.index == 0 else slice(int(np.searchsorted(t, sec.move_s - 1e-6)), None)
+        if sec.index > 0 and (t.size == 0 or t[keep][:1].size == 0):
+            raise TrafficSimulationError(f"section {sec.index + 1} from bus stop "
+                                         f"{sec.start_stop!r} recorded no step after "
+                                         f"{sec.move_s:g} s")
+        if sec.index > 0 and t[keep][0] > sec.move_s + 1e-6:
+            gap = np.arange(sec.move_s, t[keep][0] - 1e-6, step_s)
+            cols["time_s"].append(gap - t0)
+            cols["chainage_m"].append(np.full(gap.size, out["chainage_m"][keep][0]))
+            cols["speed_m_s"].append(np.zeros(gap.size))
+            cols["accel_m_s2"].append(np.zeros(gap.size))
+            cols["edge"].append(np.full(gap.size, out["edge"][keep][0], dtype=object))
+            cols["stop_id"].append(np.full(gap.size, sec.start_stop, dtype=object))
+        cols["time_s"].append(t[keep] - t0)
+        for c in TRAJECTORY_COLUMNS[1:]:
+            cols[c].append(np.asarray(out[c])[keep])
+        waits += [dataclasses.replace(w, time_s=w.time_s + ins - t0) for w in out["_signal_waits"]]
+    joined: dict = {c: np.concatenate(v) for c, v in cols.items()}
+    joined["_insert_s"] = np.asarray([t0])
+    joined["_depart_s"] = first["_depart_s"]
+    joined["_signal_waits"] = waits
+    joined["_sections"] = [(sec.start_stop, sec.move_s if sec.index else t0) for sec, _ in pieces]
+    return joined
+
+
+def _run_plan_in_worker(spec: _TripSpec, section: _Section | None) -> dict[str, np.ndarray]:
+    """One SUMO simulation (a trip, or one section of it) in a new Python process."""
     what = f"pattern {spec.pattern!r}, seed {spec.seed}"
     with tempfile.TemporaryDirectory(prefix="trackwear-trip-") as tmp:
-        plan, depart = _trip_plan(spec, Path(tmp))
+        plan, depart = _trip_plan(spec, Path(tmp), section)
+        what = plan.what
         plan_file, result_file = Path(tmp) / "plan.pkl", Path(tmp) / "result.pkl"
         plan_file.write_bytes(pickle.dumps(plan, protocol=pickle.HIGHEST_PROTOCOL))
         paths = [os.path.abspath(p) for p in sys.path if p]  # the child imports as we do
@@ -331,6 +477,9 @@ def simulate_trip(route: str | os.PathLike[str] | SumoConfig, pattern: str, day_
                     depart_s=float(arrays["_depart_s"][0]),
                     insert_s=float(arrays["_insert_s"][0]),
                     signal_waits=[dataclasses.asdict(w) for w in arrays["_signal_waits"]])
+    if "_sections" in arrays:
+        df.attrs["sections"] = [{"start_stop": stop, "start_s": move - df.attrs["insert_s"]}
+                                for stop, move in arrays["_sections"]]
     return df
 
 
