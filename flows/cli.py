@@ -147,7 +147,9 @@ def _validate(args) -> int:
                 if longest else ", no signal wait")
         print(f"smoke run (the train alone, background {cfg.sumo.background!r} checked): "
               f"{smoke.trip_s:.0f} s over {smoke.length_m:.0f} m, {len(smoke.stops_served)} "
-              f"stops served{wait}")
+              f"stops served{wait}"
+              + (f"; in {len(smoke.sections) + 1} sections, cut at {', '.join(smoke.sections)}"
+                 if smoke.sections else ""))
     print(f"route {plan.route}: {len(plan.patterns)} service patterns, "
           f"{len(plan.traffic_jobs)} sample trips, {plan.parameters['annual_passes']} passes "
           f"in the first year, route length {geo.length_m:.0f} m: OK")

@@ -492,6 +492,8 @@ class SmokeRun:
     stops_served: tuple[str, ...]
     signal_waits: tuple[SignalWait, ...]
     max_signal_wait_s: float
+    sections: tuple[str, ...] = ()
+    """The stops at which the trip was cut into sections (``[sumo] section_m``)."""
 
     @property
     def long_waits(self) -> tuple[SignalWait, ...]:
@@ -522,7 +524,7 @@ def smoke_run(route: str | os.PathLike[str] | SumoConfig, dwell_s: Mapping[str, 
     arrays = _run_in_worker(spec)
     served = tuple(dict.fromkeys(s for s in arrays["stop_id"] if s))
     run = SmokeRun(float(arrays["time_s"][-1]), float(arrays["chainage_m"][-1]), served,
-                   tuple(arrays["_signal_waits"]), cfg.max_signal_wait_s)
+                   tuple(arrays["_signal_waits"]), cfg.max_signal_wait_s, spec.splits)
     if run.long_waits:
         listing = "; ".join(f"signal {w.tls_id!r} at chainage {w.chainage_m:.0f} m held the "
                             f"train {w.wait_s:.0f} s" for w in run.long_waits)

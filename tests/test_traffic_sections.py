@@ -75,6 +75,10 @@ def test_the_train_alone_in_sections_drives_the_whole_trip(cfg, sectioned, cache
                        for w in d.attrs["signal_waits"]]
     assert waits(parts) == waits(whole) and len(waits(whole)) >= 3
     assert parts.attrs["insert_s"] == whole.attrs["insert_s"]
+    # validate's smoke run drives the sections as run will, and says where they are cut
+    smoke = traffic.smoke_run(sectioned, DWELL, cache)
+    assert smoke.sections == ("ST03", "ST05") and smoke.stops_served == tuple(DWELL)
+    assert traffic.smoke_run(cfg, DWELL, cache).sections == ()
 
 
 def test_a_sectioned_trip_in_traffic_is_one_continuous_trajectory(sectioned, cache, geometry):
