@@ -1,7 +1,7 @@
 """SUMO's cost per trip on a generated long route, per background demand (issue 15).
 
 Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
-[--seed 0] [--section-km 4]``.
+[--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows]``.
 
 Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
 corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
@@ -16,6 +16,13 @@ once the corridor saturates, with its queues.
 simulation of its own in a worker process (as the stage runs them), with the traffic of its
 stretch only; prints the sections instead of the end-of-run counts (``in net`` and
 ``pending`` are those of one in-process simulation).
+
+``--flows``: for the whole-route trips, the cars per hour that entered the arterial's edges at a
+quarter, half and three quarters of the route in each direction from ``--count-from`` seconds
+(default 1200: an 18 km corridor is still filling for about its cars' mean travel time after
+the 300 s warm-up) to the train's arrival (``passed``, cars already on an edge then included) against the corridor model's flow there
+(``demand``, :func:`pipeline.demand.od_table`): below the corridor's capacity the two agree;
+where its junctions cannot pass the demand, the flow falls along the corridor and queues grow.
 """
 
 from __future__ import annotations
@@ -41,6 +48,21 @@ def _generator():
     return mod
 
 
+def _watched_edges(net_file, route_edges) -> list[str]:
+    """The route's edges at 1/4, 1/2 and 3/4 of its edges and the opposite edges between the
+    same junctions."""
+    from pipeline.sumo_network import read_net
+
+    net = read_net(str(net_file))
+    out = []
+    for i in (len(route_edges) // 4, len(route_edges) // 2, 3 * len(route_edges) // 4):
+        e = net.getEdge(route_edges[i])
+        out.append(e.getID())
+        out += [o.getID() for o in e.getToNode().getOutgoing()
+                if o.getToNode() == e.getFromNode() and o.getFunction() != "internal"]
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--length-km", type=float, default=18.0)
@@ -49,6 +71,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="traffic seed of every trip")
     ap.add_argument("--section-km", type=float, default=0.0,
                     help="simulate each trip in sections of about this length (0: whole)")
+    ap.add_argument("--warmup-s", type=float, default=None,
+                    help="[sumo] warmup_s (default: the generated route's, 300 s)")
+    ap.add_argument("--overlap-m", type=float, default=None,
+                    help="[sumo] section_overlap_m (default 1000 m)")
+    ap.add_argument("--flows", action="store_true",
+                    help="whole-route trips: flow passed against demand at three points")
+    ap.add_argument("--count-from", type=float, default=1200.0,
+                    help="--flows counts from this simulation time [s]")
     args = ap.parse_args(argv)
     import pipeline.sumo_trip as sumo_trip
     import pipeline.traffic as traffic
@@ -58,8 +88,11 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = gen.generate(os.path.join(tmp, "route"),
                               gen.RouteSpec(args.length_km, day_types=1, bands=1))
-        cfg = dataclasses.replace(traffic.as_sumo_config(folder),
-                                  section_m=1000.0 * args.section_km)
+        cfg = traffic.as_sumo_config(folder)
+        cfg = dataclasses.replace(
+            cfg, section_m=1000.0 * args.section_km,
+            warmup_s=cfg.warmup_s if args.warmup_s is None else args.warmup_s,
+            section_overlap_m=cfg.section_overlap_m if args.overlap_m is None else args.overlap_m)
         net = build_network(cfg, os.path.join(tmp, "cache"))
         geo = geometry_on(cfg, net)
         dwell = {s: 20.0 for s in geo.stops}
@@ -82,9 +115,22 @@ def main(argv=None) -> int:
                 continue
             seen = {}
             drive = sumo_trip._drive
+            watch = _watched_edges(net, cfg.route_edges) if args.flows else []
+            passed = {e: set() for e in watch}
 
-            def counting(libsumo, plan, seen=seen, drive=drive):
+            def counting(libsumo, plan, seen=seen, drive=drive, passed=passed):
+                if passed:
+                    step = libsumo.simulationStep
+
+                    def sampled():
+                        step()
+                        if libsumo.simulation.getTime() >= args.count_from:
+                            for e, ids in passed.items():
+                                ids.update(libsumo.edge.getLastStepVehicleIDs(e))
+
+                    libsumo.simulationStep = sampled
                 rows = drive(libsumo, plan)
+                seen["t_end"] = libsumo.simulation.getTime()
                 seen["running"] = libsumo.vehicle.getIDCount()
                 seen["pending"] = len(libsumo.simulation.getPendingVehicles())
                 return rows
@@ -100,6 +146,14 @@ def main(argv=None) -> int:
             total += wall
             print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
                   f"{seen['running']:7d} {seen['pending']:8d}")
+            if passed:
+                from pipeline.demand import od_table
+
+                od = od_table(cfg, net)
+                hours = (seen["t_end"] - args.count_from) / 3600.0
+                print("        " + "  ".join(
+                    f"{e}: demand {vph * sum(r for r, p in od if e in p):.0f} passed "
+                    f"{len(ids) / hours:.0f}" for e, ids in passed.items()) + " veh/h")
         print(f"total {total:.1f} s")
     return 0
 
