@@ -146,7 +146,10 @@ def main(argv=None) -> int:
             total += wall
             print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
                   f"{seen['running']:7d} {seen['pending']:8d}")
-            if passed:
+            if passed and seen["t_end"] <= args.count_from + 60.0:
+                print(f"        --flows: the train arrived at {seen['t_end']:.0f} s, before "
+                      f"--count-from {args.count_from:g} s had a minute to count")
+            elif passed:
                 from pipeline.demand import od_table
 
                 od = od_table(cfg, net)
