@@ -233,6 +233,13 @@ def _drive(libsumo, plan: TripPlan):
     stand: dict | None = None  # current standstill off a bus stop: since, chainage, tls
     t0 = odo0 = pos0 = None
     arrived_end: float | None = None   # when the train came to stand at plan.end_stop
+
+    def close_stand(now: float) -> None:
+        """The standstill ends: a wait at a signal is recorded."""
+        if stand is not None and stand["tls"]:
+            waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
+                                    stand["since"] - t0))
+
     while True:
         libsumo.simulationStep()
         now = sim.getTime()
@@ -244,9 +251,7 @@ def _drive(libsumo, plan: TripPlan):
                 f"({what}, {plan.vehicles_per_hour:g} veh/h): "
                 + _blocked_cause(libsumo, plan, stand, now))
         if TRAIN_ID in sim.getArrivedIDList():
-            if stand is not None and stand.get("tls"):
-                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
-                                        stand["since"] - t0))
+            close_stand(now)
             if plan.end_stop:
                 raise TripFailed(f"the train left the route without stopping at bus stop "
                                  f"{plan.end_stop!r}, where this section ends ({what})")
@@ -282,9 +287,7 @@ def _drive(libsumo, plan: TripPlan):
                 if arrived_end is None:
                     arrived_end = now
             elif arrived_end is not None and speed > 0.0:
-                if stand is not None and stand.get("tls"):
-                    waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
-                                            stand["since"] - t0))
+                close_stand(now)
                 return rows, t0, waits, (arrived_end, now)
         chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
         if speed < 0.1 and not at_stop:
@@ -294,9 +297,7 @@ def _drive(libsumo, plan: TripPlan):
             elif signal and not stand["tls"]:
                 stand["tls"] = signal
         elif stand is not None:
-            if stand["tls"]:
-                waits.append(SignalWait(stand["tls"], stand["at"], now - stand["since"],
-                                        stand["since"] - t0))
+            close_stand(now)
             stand = None
         rows.append((now - t0, chain, speed, v.getAcceleration(TRAIN_ID),
                      v.getRoadID(TRAIN_ID), stop_id))

@@ -267,8 +267,8 @@ def _trip_plan(spec: _TripSpec, folder: Path,
         edges = cfg.route_edges[cfg.route_edges.index(stop.edge):]
         resume = (stop.stop_id, section.move_s - cfg.step_length_s, edges)
         order = list(spec.geometry.stops)
-        served = tuple((s, d) for s, d in spec.served
-                       if order.index(s) > order.index(stop.stop_id))
+        here = order.index(stop.stop_id)
+        served = tuple((s, d) for s, d in spec.served if order.index(s) > here)
         offset, first_edge = float(spec.geometry.edge_start_m[stop.edge]), stop.edge
         lane = int(stop.lane.rsplit("_", 1)[1])
         depart = section.arrive_s
@@ -373,22 +373,22 @@ def _join_sections(pieces, step_s: float) -> dict[str, np.ndarray]:
     for sec, out in pieces:
         ins = float(out["_insert_s"][0])
         t = np.asarray(out["time_s"]) + ins  # the trip's clock
-        keep = slice(None) if sec.index == 0 else slice(int(np.searchsorted(t, sec.move_s - 1e-6)), None)
-        if sec.index > 0 and (t.size == 0 or t[keep][:1].size == 0):
+        i0 = 0 if sec.index == 0 else int(np.searchsorted(t, sec.move_s - 1e-6))
+        if i0 == t.size:
             raise TrafficSimulationError(f"section {sec.index + 1} from bus stop "
                                          f"{sec.start_stop!r} recorded no step after "
                                          f"{sec.move_s:g} s")
-        if sec.index > 0 and t[keep][0] > sec.move_s + 1e-6:
-            gap = np.arange(sec.move_s, t[keep][0] - 1e-6, step_s)
+        if sec.index > 0 and t[i0] > sec.move_s + 1e-6:
+            gap = np.arange(sec.move_s, t[i0] - 1e-6, step_s)
             cols["time_s"].append(gap - t0)
-            cols["chainage_m"].append(np.full(gap.size, out["chainage_m"][keep][0]))
+            cols["chainage_m"].append(np.full(gap.size, out["chainage_m"][i0]))
             cols["speed_m_s"].append(np.zeros(gap.size))
             cols["accel_m_s2"].append(np.zeros(gap.size))
-            cols["edge"].append(np.full(gap.size, out["edge"][keep][0], dtype=object))
+            cols["edge"].append(np.full(gap.size, out["edge"][i0], dtype=object))
             cols["stop_id"].append(np.full(gap.size, sec.start_stop, dtype=object))
-        cols["time_s"].append(t[keep] - t0)
+        cols["time_s"].append(t[i0:] - t0)
         for c in TRAJECTORY_COLUMNS[1:]:
-            cols[c].append(np.asarray(out[c])[keep])
+            cols[c].append(np.asarray(out[c])[i0:])
         waits += [dataclasses.replace(w, time_s=w.time_s + ins - t0) for w in out["_signal_waits"]]
     joined: dict = {c: np.concatenate(v) for c, v in cols.items()}
     joined["_insert_s"] = np.asarray([t0])
@@ -400,7 +400,6 @@ def _join_sections(pieces, step_s: float) -> dict[str, np.ndarray]:
 
 def _run_plan_in_worker(spec: _TripSpec, section: _Section | None) -> dict[str, np.ndarray]:
     """One SUMO simulation (a trip, or one section of it) in a new Python process."""
-    what = f"pattern {spec.pattern!r}, seed {spec.seed}"
     with tempfile.TemporaryDirectory(prefix="trackwear-trip-") as tmp:
         plan, depart = _trip_plan(spec, Path(tmp), section)
         what = plan.what
