@@ -1,7 +1,7 @@
 """SUMO's cost per trip on a generated long route, per background demand (issue 15).
 
 Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
-[--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows]``.
+[--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows] [--no-state]``.
 
 Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
 corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
@@ -9,7 +9,11 @@ SUMO trip of the train per demand (``vehicles_per_hour`` at each end of the arte
 ``arterial`` background model), each in this process, with every stop served for 20 s. Prints
 the wall time of each trip, the train's trip time, the vehicles in the network at the end and
 whether SUMO was still inserting cars late (``pending``: the demand is beyond what the
-signals let in). The trip's cost grows with the vehicles SUMO moves: with the demand and,
+signals let in), and the trip's traffic state at the signals ahead of the train
+(:func:`pipeline.traffic.traffic_state`, the ``traffic`` dataset's columns): the ends of green
+observed (``greens``), the share of them that left cars queueing (``failed``), the cars left per
+approach lane (``left``) and whether that flags the trip ``saturated``; ``--no-state``: without
+recording it (what recording costs). The trip's cost grows with the vehicles SUMO moves: with the demand and,
 once the corridor saturates, with its queues.
 
 ``--section-km L``: the trip in sections of about L km (``[sumo] section_m``), each a SUMO
@@ -63,6 +67,16 @@ def _watched_edges(net_file, route_edges) -> list[str]:
     return out
 
 
+def _state(traffic, out, spec) -> str:
+    """The trip's traffic state at the signals ahead of the train (pipeline.traffic.traffic_state)."""
+    if not spec.approaches:
+        return ""
+    st = traffic.traffic_state(out["_green_ends"], spec.approaches)
+    flag = {True: "saturated", False: "", None: "too few greens"}[st["saturated"]]
+    return (f"  greens {st['green_ends']:4d} failed {st['cycle_failure_share']:5.2f} left "
+            f"{st['residual_queue_veh_per_lane']:5.2f} veh/lane {flag}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--length-km", type=float, default=18.0)
@@ -77,6 +91,8 @@ def main(argv=None) -> int:
                     help="[sumo] section_overlap_m (default 1000 m)")
     ap.add_argument("--flows", action="store_true",
                     help="whole-route trips: flow passed against demand at three points")
+    ap.add_argument("--no-state", action="store_true",
+                    help="do not record the traffic state (its cost: against a run without)")
     ap.add_argument("--count-from", type=float, default=1200.0,
                     help="--flows counts from this simulation time [s]")
     args = ap.parse_args(argv)
@@ -104,6 +120,8 @@ def main(argv=None) -> int:
         for vph in (float(v) for v in args.demands.split(",")):
             spec = traffic._prepare(cfg, "bench", vph, dwell, args.seed,
                                     os.path.join(tmp, "cache"))
+            if args.no_state:
+                spec = dataclasses.replace(spec, approaches=())
             if spec.splits:
                 t0 = time.perf_counter()
                 out = traffic._run_in_worker(spec)
@@ -111,7 +129,8 @@ def main(argv=None) -> int:
                 trip = float(out["time_s"][-1])
                 total += wall
                 print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
-                      f"{len(spec.splits) + 1:>7d} sections, cut at {', '.join(spec.splits)}")
+                      f"{len(spec.splits) + 1:>7d} sections, cut at {', '.join(spec.splits)}"
+                      + _state(traffic, out, spec))
                 continue
             seen = {}
             drive = sumo_trip._drive
@@ -145,7 +164,7 @@ def main(argv=None) -> int:
             trip = float(out["time_s"][-1])
             total += wall
             print(f"{vph:6.0f} {wall:7.1f} {trip:7.0f} {trip / wall:7.0f} "
-                  f"{seen['running']:7d} {seen['pending']:8d}")
+                  f"{seen['running']:7d} {seen['pending']:8d}" + _state(traffic, out, spec))
             if passed and seen["t_end"] <= args.count_from + 60.0:
                 print(f"        --flows: the train arrived at {seen['t_end']:.0f} s, before "
                       f"--count-from {args.count_from:g} s had a minute to count")

@@ -34,6 +34,7 @@ from flows.runners import RespawningProcessPoolTaskRunner
 from models.errors import InputError
 from pipeline import assess, damage, memory
 from pipeline.config import RouteConfig, SumoConfig, load_route
+from reports.route_data import saturation_note
 
 
 def traffic_key(context, parameters) -> str:
@@ -404,6 +405,8 @@ def assess_route(route_dir: str, out_dir: str = "out",
         _recycle_workers(logger, "damage stage")
         frames = assemble_datasets(plan, trajectories, cases, dmg)
         logger.info("assembled %d datasets", len(frames))
+        if note := saturation_note(frames["traffic"]):
+            logger.warning(note)
         # the vehicle runs' frames and the damage parts are in the frames now: free them
         # before writing and reporting
         del trajectories, cases, dmg

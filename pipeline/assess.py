@@ -617,7 +617,26 @@ def run_traffic(sumo: SumoConfig, job: dict, cache_dir=None) -> pd.DataFrame:
         "time_s": df["time_s"].to_numpy(float), "chainage_m": df["chainage_m"].to_numpy(float),
         "speed_m_s": df["speed_m_s"].to_numpy(float),
         "accel_m_s2": df["accel_m_s2"].to_numpy(float)})
+    state = df.attrs["traffic_state"]
+    out.attrs["traffic"] = {
+        "pattern": job["pattern"], "trip": int(job["trip"]), "seed": int(job["seed"]),
+        "vehicles_per_hour": float(job["vehicles_per_hour"]),
+        "trip_s": float(df["time_s"].iloc[-1]),
+        "signal_wait_s": float(sum(w["wait_s"] for w in df.attrs["signal_waits"])),
+        **state}
     return out
+
+
+def traffic_rows(trajectories: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """The ``traffic`` dataset: one row per SUMO sample trip, from what :func:`run_traffic`
+    kept of the trip's traffic (its frame's ``attrs["traffic"]``)."""
+    from pipeline import schemas
+
+    cols = [c for c, *_ in schemas.COLUMNS["traffic"]]
+    rows = [t.attrs["traffic"] for t in trajectories if "traffic" in t.attrs]
+    df = pd.DataFrame(rows, columns=cols)
+    df["saturated"] = df["saturated"].astype("boolean")
+    return df.sort_values(["pattern", "trip"], kind="stable").reset_index(drop=True)
 
 
 VEHICLE_DT_S = 1e-3
@@ -851,7 +870,7 @@ def finish(plan: Plan, trajectories: Sequence[pd.DataFrame],
                        inplace=True, kind="stable")
         df.reset_index(drop=True, inplace=True)
     return {"trajectories": traj.sort_values(["pattern", "trip", "time_s"], kind="stable")
-            .reset_index(drop=True), "wheel_loads": wl, "comfort": cf, "spectra": sp,
+            .reset_index(drop=True), "traffic": traffic_rows(trajectories), "wheel_loads": wl, "comfort": cf, "spectra": sp,
             "damage": dmg, **extra}
 
 

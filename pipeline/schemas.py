@@ -32,6 +32,18 @@ COLUMNS: dict[str, list[tuple[str, pa.DataType, str, str]]] = {
         ("speed_m_s", pa.float64(), "m/s", "train speed"),
         ("accel_m_s2", pa.float64(), "m/s^2", "longitudinal acceleration (negative braking)"),
     ],
+    "traffic": [  # one row per SUMO sample trip: the background traffic it met
+        ("pattern", pa.string(), "", "service pattern, day type.time band"),
+        ("trip", pa.int32(), "", "sample trip number within the pattern"),
+        ("seed", pa.int32(), "", "traffic seed of the trip"),
+        ("vehicles_per_hour", pa.float64(), "veh/h", "the band's background demand ([[sumo.demand]])"),
+        ("trip_s", pa.float64(), "s", "the train's trip time, insertion to leaving the route"),
+        ("signal_wait_s", pa.float64(), "s", "the train's time standing at signals (off a platform, within 40 m of a stop line)"),
+        ("green_ends", pa.int32(), "", "ends of green observed at the route's signalised approaches the train had not passed yet, once the background could have reached them"),
+        ("cycle_failure_share", pa.float64(), "", "share of those ends of green that left cars halting on the route movement's approach lanes (a cycle failure); NaN without any"),
+        ("residual_queue_veh_per_lane", pa.float64(), "veh", "cars left halting per approach lane as a green ended, the mean; NaN without any"),
+        ("saturated", pa.bool_(), "", "cycle_failure_share above pipeline.traffic.SATURATED_FAILURE_SHARE: the band's demand saturates the signals ahead of the train, so its queues grow with the simulated time; null with fewer than 10 ends of green"),
+    ],
     "wheel_loads": [
         ("pattern", pa.string(), "", "service pattern"),
         ("strategy", pa.string(), "", "damper strategy"),

@@ -83,6 +83,11 @@ class TripPlan:
     end_stop : str
         A section that ends at a bus stop: the recording ends as the train moves off from it
         (that step's row is the next section's first), and ``run_trip`` gives ``_split_s``.
+    approaches : tuple of (tls_id, link indices, lane ids, edge id, chainage_m, observe_from_s)
+        The route's signalised approaches whose ends of green are recorded (``_green_ends``):
+        the signal, its links of the route's movement, the approach lanes they leave from, the
+        approach edge, the stop line's chainage [m], and the simulation time [s] before which
+        the background traffic cannot have reached it (:func:`pipeline.traffic.route_approaches`).
     """
 
     sumo_args: tuple[str, ...]
@@ -99,6 +104,7 @@ class TripPlan:
     additional: str = ""
     chainage_offset_m: float = 0.0
     end_stop: str = ""
+    approaches: tuple[tuple[str, tuple[int, ...], tuple[str, ...], str, float, float], ...] = ()
 
 
 class TripFailed(Exception):
@@ -138,9 +144,11 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
     dict
         The :data:`TRAJECTORY_COLUMNS` as arrays (``edge`` and ``stop_id`` of dtype object),
         ``_insert_s`` (the train's insertion time [s], a one-element array),
-        ``_signal_waits`` (a list of :class:`SignalWait`) and, with ``plan.end_stop``,
-        ``_split_s``: the times [s] the train came to stand at that stop and moved off from it
-        (the moving row, not recorded here).
+        ``_signal_waits`` (a list of :class:`SignalWait`), ``_green_ends`` (an ``(n, 3)``
+        array: simulation time [s], index into ``plan.approaches``, cars still halting on the
+        approach lanes as that green ended; see :func:`_green_end_watch`) and, with
+        ``plan.end_stop``, ``_split_s``: the times [s] the train came to stand at that stop and
+        moved off from it (the moving row, not recorded here).
 
     Raises
     ------
@@ -167,7 +175,7 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
         else:
             failure = None
             try:
-                rows, t0, waits, split = _drive(libsumo, plan)
+                rows, t0, waits, split, ends = _drive(libsumo, plan)
             except libsumo.TraCIException as exc:
                 failure = TripFailed(f"SUMO failed ({plan.what}): {exc}")
             except TripFailed as exc:
@@ -187,6 +195,7 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
     out["stop_id"] = np.asarray(cols[5], dtype=object)
     out["_insert_s"] = np.asarray([t0])
     out["_signal_waits"] = waits
+    out["_green_ends"] = np.asarray(ends, dtype=float).reshape(-1, 3)
     if plan.end_stop:
         out["_split_s"] = np.asarray(split, dtype=float)
     return out
@@ -233,6 +242,8 @@ def _drive(libsumo, plan: TripPlan):
     stand: dict | None = None  # current standstill off a bus stop: since, chainage, tls
     t0 = odo0 = pos0 = None
     arrived_end: float | None = None   # when the train came to stand at plan.end_stop
+    ends: list[tuple[float, int, int]] = []
+    watch = _green_end_watch(libsumo, plan.approaches, ends)
 
     def close_stand(now: float) -> None:
         """The standstill ends: a wait at a signal is recorded."""
@@ -255,9 +266,10 @@ def _drive(libsumo, plan: TripPlan):
             if plan.end_stop:
                 raise TripFailed(f"the train left the route without stopping at bus stop "
                                  f"{plan.end_stop!r}, where this section ends ({what})")
-            return rows, t0, waits, None
+            return rows, t0, waits, None, ends
         if t0 is None:
             if TRAIN_ID not in sim.getDepartedIDList():
+                watch(now, -np.inf, "")
                 if now > plan.horizon_s:
                     raise TripFailed(
                         f"the train could not enter the network on edge {plan.first_edge!r} "
@@ -288,7 +300,7 @@ def _drive(libsumo, plan: TripPlan):
                     arrived_end = now
             elif arrived_end is not None and speed > 0.0:
                 close_stand(now)
-                return rows, t0, waits, (arrived_end, now)
+                return rows, t0, waits, (arrived_end, now), ends
         chain = pos0 + v.getDistance(TRAIN_ID) - odo0  # odometer: never decreases
         if speed < 0.1 and not at_stop:
             signal = _signal_ahead(plan.signals, chain)
@@ -299,8 +311,51 @@ def _drive(libsumo, plan: TripPlan):
         elif stand is not None:
             close_stand(now)
             stand = None
-        rows.append((now - t0, chain, speed, v.getAcceleration(TRAIN_ID),
-                     v.getRoadID(TRAIN_ID), stop_id))
+        road = v.getRoadID(TRAIN_ID)
+        rows.append((now - t0, chain, speed, v.getAcceleration(TRAIN_ID), road, stop_id))
+        watch(now, chain, road)
+
+
+def _green_end_watch(libsumo, approaches, ends: list):
+    """A function ``(now, chainage, road)``, called every step (before the train's insertion
+    with chainage -inf), that records in ``ends`` each end of green at the approaches the
+    train has not passed yet: ``(time, approach index, cars halting on its approach lanes)``.
+
+    A green ends at the first step at which none of the route movement's links of the signal
+    shows green (``G``/``g``). The cars halting then (SUMO's halting: slower than 0.1 m/s) are
+    the queue that green did not clear: a *cycle failure* when there is any. Only reads of
+    SUMO's state (it cannot change the simulation). Each signal's state is read at the steps
+    at which SUMO said it would next switch (``getNextSwitch``), so the cost is a few reads a
+    cycle, not one a step; an actuated signal that ends a phase early is read at its predicted
+    switch, a few steps late. An approach is not observed while the train is on its edge (a
+    train standing at a stop there holds cars that are not the signal's queue), before its
+    ``observe_from_s`` (the corridor is still filling) or once the train has passed its stop
+    line.
+    """
+    if not approaches:
+        return lambda now, chain, road: None
+    tl, lane = libsumo.trafficlight, libsumo.lane
+    n = len(approaches)
+    green: list[bool | None] = [None] * n
+    check = [0.0] * n
+    first = 0
+
+    def watch(now: float, chain: float, road: str) -> None:
+        nonlocal first
+        while first < n and approaches[first][4] <= chain:
+            first += 1
+        for j in range(first, n):
+            if now < check[j]:
+                continue
+            tls, links, lanes, edge, _at, from_s = approaches[j]
+            state = tl.getRedYellowGreenState(tls)
+            check[j] = tl.getNextSwitch(tls)
+            now_green = any(state[i] in "Gg" for i in links)
+            if green[j] and not now_green and now >= from_s and road != edge:
+                ends.append((now, j, sum(lane.getLastStepHaltingNumber(ln) for ln in lanes)))
+            green[j] = now_green
+
+    return watch
 
 
 #: What the worker process runs: this module only (``sys.argv``: the caller's ``sys.path`` as

@@ -83,6 +83,7 @@ from pipeline.sumo_network import (
     as_sumo_config,
     build_network,
     geometry_on,
+    read_net,
     route_geometry,
     stop_chainages,
     sumo_binary,
@@ -105,12 +106,15 @@ __all__ = [
     "TrafficSimulationError",
     "build_network",
     "route_geometry",
+    "SATURATED_FAILURE_SHARE",
     "SignalWait",
     "SmokeRun",
+    "route_approaches",
     "simulate_trip",
     "smoke_run",
     "stop_chainages",
     "sumo_attributes",
+    "traffic_state",
 ]
 
 
@@ -138,6 +142,7 @@ class _TripSpec:
     lane_changes: bool = False      # the route needs a lane change somewhere
     geometry: RouteGeometry | None = None
     splits: tuple[str, ...] = ()    # bus stops between sections ([sumo] section_m)
+    approaches: tuple = ()          # route_approaches(), observed for the traffic state
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,6 +180,91 @@ def section_stops(cfg: SumoConfig, geometry: RouteGeometry,
         prev, stop = min(later, key=lambda c: abs(c[0] - k * geometry.length_m / n))
         cuts.append(stop)
     return tuple(cuts)
+
+
+#: Share of the observed ends of green, at the signals ahead of the train, that left cars
+#: queueing, above which a trip's traffic is flagged ``saturated``.
+SATURATED_FAILURE_SHARE = 0.5
+
+#: Fewer observed ends of green than this and a trip is neither flagged nor cleared.
+MIN_GREEN_ENDS = 10
+
+
+def route_approaches(net_file, geometry: RouteGeometry) -> tuple[tuple, ...]:
+    """The route's signalised approaches, in route order, as
+    ``(tls_id, link indices, lane ids, edge id, chainage_m, free_s)``: for each signal on the
+    route (:attr:`RouteGeometry.signals`), the signal's links from the route edge that reaches
+    it to the next route edge (the route's movement, all lanes, not only the train's), the
+    lanes they leave from, that edge, the stop line's chainage [m] and a car's free-flow time
+    [s] from the route's start to the stop line (each route edge's length at its speed limit).
+    """
+    net = read_net(str(net_file))
+    edges = geometry.route_edges
+    free, t = {}, 0.0
+    for e in edges:
+        t += geometry.lane_length_m[e] / net.getEdge(e).getSpeed()
+        free[e] = t
+    by_node = {net.getEdge(e).getToNode().getID(): i for i, e in enumerate(edges[:-1])}
+    out = []
+    for sig in geometry.signals:
+        i = by_node.get(sig.junction)
+        if i is None:
+            continue
+        e_in, e_out = net.getEdge(edges[i]), edges[i + 1]
+        conns = [c for ln in e_in.getLanes() for c in ln.getOutgoing()
+                 if c.getTo().getID() == e_out and c.getTLSID() == sig.tls_id]
+        if not conns:
+            continue
+        out.append((sig.tls_id, tuple(sorted({c.getTLLinkIndex() for c in conns})),
+                    tuple(sorted({c.getFromLane().getID() for c in conns})), edges[i],
+                    float(sig.chainage_m), free[edges[i]]))
+    return tuple(out)
+
+
+def traffic_state(green_ends: np.ndarray, approaches: tuple[tuple, ...]) -> dict:
+    """A trip's traffic state at the signals ahead of the train, from its ends of green
+    (``_green_ends`` of :func:`pipeline.sumo_trip.run_trip`).
+
+    Below a signal's capacity the queue each red builds clears in the next green, but for a
+    car or two of random arrivals; where the demand exceeds what the green passes, cars are
+    left over cycle after cycle (a *cycle failure*, the field measure of an oversaturated
+    approach) and the queue grows for as long as the demand lasts: the train's trip time then
+    depends on how long the simulation has run, not only on the band's demand, and a trip
+    simulated in sections (``[sumo] section_m``) starts each section with the queues of a
+    fresh warm-up. The ends of green are those the trip's SUMO simulation observed
+    (:func:`pipeline.sumo_trip._green_end_watch`): at the approaches the train had not passed
+    yet, once the background could have reached them.
+
+    Returns
+    -------
+    dict
+        ``green_ends`` (observed), ``cycle_failure_share`` (of those, the share that left
+        cars halting; NaN without any), ``residual_queue_veh_per_lane`` (cars left halting
+        per approach lane, the mean; NaN without any) and ``saturated``: ``cycle_failure_share
+        > SATURATED_FAILURE_SHARE``, or None with fewer than :data:`MIN_GREEN_ENDS` ends.
+
+    Notes
+    -----
+    The threshold is this project's choice: more than half the cycles. On the 18 km benchmark
+    arterial (``bench/traffic.py --demands 700,1000,1200,1350 --seed S``, seeds 0-2; 2 lanes a
+    direction, 90 s cycles, 47 s of green), whole route: 0.03 of the greens failed at
+    700 veh/h, 0.15-0.22 at 1000 (a demand its junctions pass in full: the cars counted past
+    them equal it, ``--flows``), 0.34-0.46 at 1200 and 0.50-0.62 at 1350 (fewer cars pass
+    than arrive). The share measures the simulated queues, and a short simulation has had
+    little time to grow them: on a 4.5 km corridor 0.38-0.46 failed even at 1600 veh/h, and
+    the 18 km route in 4 km sections 0.20 at 1350 (``docs/new_route.md`` section 6).
+    """
+    ends = np.asarray(green_ends, dtype=float).reshape(-1, 3)
+    n = len(ends)
+    if n == 0:
+        return {"green_ends": 0, "cycle_failure_share": float("nan"),
+                "residual_queue_veh_per_lane": float("nan"), "saturated": None}
+    lanes = np.array([len(a[2]) for a in approaches], dtype=float)
+    left = ends[:, 2]
+    share = float(np.mean(left > 0))
+    return {"green_ends": int(n), "cycle_failure_share": share,
+            "residual_queue_veh_per_lane": float(np.mean(left / lanes[ends[:, 1].astype(int)])),
+            "saturated": None if n < MIN_GREEN_ENDS else bool(share > SATURATED_FAILURE_SHARE)}
 
 
 def _check_dwell(cfg: SumoConfig, geometry: RouteGeometry, dwell_s: Mapping[str, float],
@@ -217,7 +307,8 @@ def _prepare(route, pattern: str, vehicles_per_hour: float, dwell_s: Mapping[str
     lane = int(geometry.lanes[cfg.route_edges[0]].rsplit("_", 1)[1])
     return _TripSpec(cfg, net_file, od, served, str(pattern), float(vehicles_per_hour),
                      int(seed), lane, routes, smoke, geometry.signals, bool(geometry.lane_changes),
-                     geometry, section_stops(cfg, geometry, served))
+                     geometry, section_stops(cfg, geometry, served),
+                     () if smoke else route_approaches(net_file, geometry))
 
 
 def _section_window(spec: _TripSpec, sec: _Section) -> tuple[float, float]:
@@ -274,6 +365,7 @@ def _trip_plan(spec: _TripSpec, folder: Path,
         depart = section.arrive_s
         begin = max(0.0, depart - (0.0 if spec.smoke else cfg.warmup_s))
     horizon = depart + cfg.max_trip_s
+    approaches = _observed_approaches(spec, section, begin)
     vehicles = background_vehicles(od, spec.vehicles_per_hour, horizon, traffic_rng, begin)
     rou = folder / "trip.rou.xml"
     rou.write_text(routes_xml(cfg, od, vehicles, depart, served, lane, resume),
@@ -310,8 +402,31 @@ def _trip_plan(spec: _TripSpec, folder: Path,
         lane_changes=spec.lane_changes, net_file=str(spec.net_file),
         additional=str(cfg.additional), chainage_offset_m=offset,
         end_stop=section.end_stop if section is not None else "",
+        approaches=approaches,
     )
     return plan, depart
+
+
+def _observed_approaches(spec: _TripSpec, section: _Section | None, begin: float) -> tuple:
+    """The approaches a trip's simulation (or one section's) observes, each with the time
+    [s] from which its background can have reached it: ``begin`` plus a car's free-flow time
+    from where the simulated traffic starts (the route's start, or the section's stretch) to
+    its stop line. A section observes the approaches between its start and end stops (the
+    next one observes those beyond)."""
+    if not spec.approaches:
+        return ()
+    lo, hi = 0.0, math.inf
+    if section is not None and section.index > 0:
+        lo = spec.geometry.stops[section.start_stop].end_m
+    if section is not None and section.end_stop:
+        hi = spec.geometry.stops[section.end_stop].end_m
+    entry = 0.0 if section is None else max(0.0, _section_window(spec, section)[0])
+    at = [0.0] + [a[4] for a in spec.approaches]
+    free = [0.0] + [a[5] for a in spec.approaches]
+    t_entry = float(np.interp(entry, at, free))
+    return tuple((tls, links, lanes, edge, chain, begin + max(0.0, free_s - t_entry))
+                 for tls, links, lanes, edge, chain, free_s in spec.approaches
+                 if lo < chain <= hi)
 
 
 def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
@@ -327,7 +442,18 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
         except TripFailed as exc:
             raise TrafficSimulationError(str(exc)) from None
     out["_depart_s"] = np.asarray([depart])
+    _index_ends(spec, plan, out)
     return out
+
+
+def _index_ends(spec: _TripSpec, plan: TripPlan, out: dict) -> None:
+    """The worker's ends of green index ``plan.approaches`` (a section's share of them):
+    re-index them into ``spec.approaches``, the route's."""
+    ends = out["_green_ends"]
+    if len(ends):
+        index = {(a[0], a[4]): i for i, a in enumerate(spec.approaches)}
+        to_route = np.array([index[(a[0], a[4])] for a in plan.approaches], dtype=float)
+        ends[:, 1] = to_route[ends[:, 1].astype(int)]
 
 
 def _frame(arrays: Mapping[str, np.ndarray]) -> pd.DataFrame:
@@ -370,6 +496,7 @@ def _join_sections(pieces, step_s: float) -> dict[str, np.ndarray]:
     t0 = float(first["_insert_s"][0])
     cols = {c: [] for c in TRAJECTORY_COLUMNS}
     waits: list[SignalWait] = []
+    ends: list[np.ndarray] = []
     for sec, out in pieces:
         ins = float(out["_insert_s"][0])
         t = np.asarray(out["time_s"]) + ins  # the trip's clock
@@ -390,7 +517,9 @@ def _join_sections(pieces, step_s: float) -> dict[str, np.ndarray]:
         for c in TRAJECTORY_COLUMNS[1:]:
             cols[c].append(np.asarray(out[c])[i0:])
         waits += [dataclasses.replace(w, time_s=w.time_s + ins - t0) for w in out["_signal_waits"]]
+        ends.append(out.get("_green_ends", np.empty((0, 3))))
     joined: dict = {c: np.concatenate(v) for c, v in cols.items()}
+    joined["_green_ends"] = np.concatenate(ends).reshape(-1, 3)
     joined["_insert_s"] = np.asarray([t0])
     joined["_depart_s"] = first["_depart_s"]
     joined["_signal_waits"] = waits
@@ -418,6 +547,7 @@ def _run_plan_in_worker(spec: _TripSpec, section: _Section | None) -> dict[str, 
         result = pickle.loads(result_file.read_bytes())
     if "ok" in result:
         result["ok"]["_depart_s"] = np.asarray([depart])
+        _index_ends(spec, plan, result["ok"])
         return result["ok"]
     raise TrafficSimulationError(result["message"])
 
@@ -459,7 +589,9 @@ def simulate_trip(route: str | os.PathLike[str] | SumoConfig, pattern: str, day_
         ``edge`` (SUMO edge id; ``:J1_11`` style ids are junction lanes) and ``stop_id`` (the
         busStop the train stands at, else ""). ``attrs`` holds the pattern, seed, demand, the
         planned departure ``depart_s`` and the actual insertion time ``insert_s`` in the
-        simulation [s] (later than planned if its entry lane was occupied).
+        simulation [s] (later than planned if its entry lane was occupied), the train's
+        ``signal_waits`` and the ``traffic_state`` at the signals ahead of it
+        (:func:`traffic_state`: whether the band's demand saturates them).
 
     Raises
     ------
@@ -475,7 +607,8 @@ def simulate_trip(route: str | os.PathLike[str] | SumoConfig, pattern: str, day_
                     vehicles_per_hour=float(vehicles_per_hour),
                     depart_s=float(arrays["_depart_s"][0]),
                     insert_s=float(arrays["_insert_s"][0]),
-                    signal_waits=[dataclasses.asdict(w) for w in arrays["_signal_waits"]])
+                    signal_waits=[dataclasses.asdict(w) for w in arrays["_signal_waits"]],
+                    traffic_state=traffic_state(arrays["_green_ends"], spec.approaches))
     if "_sections" in arrays:
         df.attrs["sections"] = [{"start_stop": stop, "start_s": move - df.attrs["insert_s"]}
                                 for stop, move in arrays["_sections"]]

@@ -65,7 +65,7 @@ LABELS = {law.name: law.label for law in LAWS}
 """Printed names of the strategies (:data:`models.control.LAWS` labels)."""
 
 REQUIRED_DATASETS = ("damage", "wheel_loads", "comfort")
-OPTIONAL_DATASETS = ("spectra", "trajectories", *hl.DATASETS)
+OPTIONAL_DATASETS = ("spectra", "trajectories", "traffic", *hl.DATASETS)
 
 AGGREGATION_RULES = (
     "Comfort (Tables 4 and 6) is taken at the lead car's (car1) floor points: each value is "
@@ -629,6 +629,9 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
         sp["band_rms_m_s2"] = np.sqrt(sp["_ms"])
         sp = _in_order(sp.drop(columns="_ms"), strategies, "point", "band_center_hz")
     traj = frames["trajectories"].sort_values(["pattern", "trip", "time_s"], kind="stable")
+    note = saturation_note(frames["traffic"])
+    if note:
+        notes.append(note)
 
     return RouteData(info=info, strategies=strategies, horizons=horizons, segments=seg,
                      comfort=comfort.reset_index(drop=True), comfort_points=per_point,
@@ -639,6 +642,28 @@ def load_route_data(out_dir, info: RunInfo) -> RouteData:
                      annual_growth=growth, exponent=exponent, weighting=weighting,
                      headline=head, damage_all=dmg_all, seed_bands=bands, notes=notes,
                      row_counts={n: len(f) for n, f in frames.items()})
+
+
+def saturation_note(traffic: pd.DataFrame) -> str:
+    """The report's note on sample trips whose background traffic saturated the signals
+    ahead of the train (the ``traffic`` dataset's ``saturated``), else ""."""
+    if traffic.empty or "saturated" not in traffic:
+        return ""
+    sat = traffic[traffic["saturated"].fillna(False).astype(bool)]
+    if sat.empty:
+        return ""
+    per = sat.groupby("pattern", sort=True).agg(
+        trips=("trip", "size"), vph=("vehicles_per_hour", "first"),
+        share=("cycle_failure_share", "mean"))
+    listing = "; ".join(f"{p} ({int(r.trips)} of {int((traffic['pattern'] == p).sum())} trips, "
+                        f"{r.vph:,.0f} veh/h, {100 * r.share:.0f} % of greens left a queue)"
+                        for p, r in per.iterrows())
+    return (f"The background traffic saturated the signals ahead of the train in {len(sat)} of "
+            f"{len(traffic)} sample trips: {listing}. There the band's demand exceeds what the "
+            f"signals pass, queues grow for as long as the simulation runs, and those trips' "
+            f"speeds and stops (and the loads computed from them) depend on the simulated time "
+            f"as well as on the demand; check the band's vehicles_per_hour against counts "
+            f"(traffic dataset).")
 
 
 def _with_models(dmg: pd.DataFrame) -> pd.DataFrame:

@@ -26,7 +26,7 @@ from pipeline import assess, datasets, schemas, timetable
 from .conftest import DEMO
 
 STRATS = ["passive", "improved-sh-gh-add"]
-NAMES = ("trajectories", "wheel_loads", "comfort", "spectra", "damage", "runs")
+NAMES = ("trajectories", "traffic", "wheel_loads", "comfort", "spectra", "damage", "runs")
 
 
 def small_route(dst: Path, name: str = "small") -> Path:
@@ -99,6 +99,11 @@ def test_end_to_end_datasets_schemas_and_passes(process_run, route):
         assert json.loads(sch.metadata[b"trackwear.units"].decode()) == schemas.units(name)
         assert len(f[name]) > 0, name
     assert f["runs"].status.tolist() == ["succeeded"]
+    # one traffic row per SUMO sample trip, its trip time the trajectory's
+    traj = f["trajectories"].groupby(["pattern", "trip"]).time_s.max()
+    tr = f["traffic"].set_index(["pattern", "trip"]).sort_index()
+    assert tr.index.equals(traj.sort_index().index)
+    np.testing.assert_allclose(tr.trip_s, traj.sort_index())
     # passes as the timetable says (288 a day, every day)
     feed = timetable.read_feed(route / "gtfs")
     exp = timetable.passes_by_horizon(feed, "ART1", 0, "2027-01-01", horizons_years=(1, 5, 10))

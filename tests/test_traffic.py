@@ -1,4 +1,7 @@
-"""Tests of pipeline.traffic: the demo network, the train's SUMO trajectories, config errors.
+"""Tests of pipeline.traffic: the demo network, the train's SUMO trajectories, config errors,
+the traffic state a trip records at the signals ahead of the train (ends of green at the route's
+signalised approaches and the cars each left halting, which flag a band whose demand saturates
+the signals: the ``traffic`` dataset, the report's note).
 
 The SUMO runs are shared by a module fixture: two service patterns (weekday am_peak and
 midday) x two seeded trips, two worker processes at a time, about 5 s on two cores.
@@ -11,6 +14,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +23,9 @@ import pytest
 
 from pipeline import traffic
 from pipeline.config import ConfigError, TrainVehicleType, load_route
+from pipeline.sumo_network import build_network, read_net
 from pipeline.traffic import TrafficConfigError
+from reports.route_data import saturation_note
 
 DEMO = Path(__file__).resolve().parents[1] / "data" / "routes" / "demo"
 NOMINAL_STOPS = {"ST01": 150, "ST02": 900, "ST03": 1600, "ST04": 2350, "ST05": 3100, "ST06": 3900}
@@ -408,3 +414,104 @@ def test_unknown_train_entry_is_named_with_the_allowed_values(tmp_path):
     with pytest.raises(ConfigError, match=r"field 'sumo\.train_entry': allowed values moving, "
                                           r"standing; got 'rolling'"):
         load_route(route)
+
+
+# --------------------------------------------------------------------------------------------
+# The traffic state at the signals ahead of the train
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def approaches(cfg, cache):
+    net = build_network(cfg, cache)
+    return traffic.route_approaches(net, traffic.route_geometry(cfg, cache))
+
+
+def test_approaches_are_the_route_movement_at_each_signal(cfg, cache, approaches):
+    geo = traffic.route_geometry(cfg, cache)
+    net = read_net(str(build_network(cfg, cache)))
+    assert [a[0] for a in approaches] == [s.tls_id for s in geo.signals]
+    assert [a[4] for a in approaches] == [s.chainage_m for s in geo.signals]
+    edges = cfg.route_edges
+    for tls, links, lanes, edge, _chain, _free in approaches:
+        nxt = edges[edges.index(edge) + 1]
+        # every lane of the approach edge that leads on along the route, each link the signal's
+        assert lanes == tuple(sorted(ln.getID() for ln in net.getEdge(edge).getLanes()
+                                     if any(c.getTo().getID() == nxt for c in ln.getOutgoing())))
+        conns = [c for ln in net.getEdge(edge).getLanes() for c in ln.getOutgoing()
+                 if c.getTo().getID() == nxt]
+        assert links == tuple(sorted(c.getTLLinkIndex() for c in conns))
+        assert all(c.getTLSID() == tls for c in conns)
+    # a car's free-flow time grows along the route, at most the lane speeds'
+    free = np.array([a[5] for a in approaches])
+    assert np.all(np.diff(free) > 0)
+    assert free[0] >= approaches[0][4] / max(net.getEdge(e).getSpeed() for e in edges)
+
+
+def test_traffic_state_from_ends_of_green():
+    appr = (("J1", (0,), ("a_0", "a_1"), "a", 100.0, 5.0), ("J2", (0,), ("b_0",), "b", 900.0, 60.0))
+    ends = np.array([[90, 0, 0], [180, 0, 4], [150, 1, 1], [240, 1, 0]], dtype=float)
+    st = traffic.traffic_state(ends, appr)
+    assert st["green_ends"] == 4
+    assert st["cycle_failure_share"] == 0.5
+    # per lane: 0/2, 4/2, 1/1, 0/1
+    assert st["residual_queue_veh_per_lane"] == pytest.approx((0 + 2 + 1 + 0) / 4)
+    assert st["saturated"] is None  # too few ends of green to tell
+    many = np.array([[90 * k, k % 2, 1 if k % 3 else 0] for k in range(12)], dtype=float)
+    st = traffic.traffic_state(many, appr)
+    assert st["cycle_failure_share"] == pytest.approx(8 / 12) and st["saturated"] is True
+    many[:, 2] = 0
+    assert traffic.traffic_state(many, appr)["saturated"] is False
+    empty = traffic.traffic_state(np.empty((0, 3)), appr)
+    assert empty["green_ends"] == 0 and np.isnan(empty["cycle_failure_share"])
+    assert empty["saturated"] is None
+
+
+def _cycle_s(net_file: Path, tls: str) -> float:
+    for tl in ET.parse(net_file).getroot().iter("tlLogic"):
+        if tl.get("id") == tls:
+            return sum(float(p.get("duration")) for p in tl.iter("phase"))
+    raise AssertionError(tls)
+
+
+def test_a_trip_records_every_end_of_green_and_the_queues_grow_with_the_demand(cfg, cache,
+                                                                              approaches):
+    light = traffic.simulate_trip(cfg, "p", "d", "b", 0.0, DWELL, 3, cache_dir=cache)
+    heavy = traffic.simulate_trip(cfg, "p", "d", "b", 1800.0, DWELL, 3, cache_dir=cache)
+    for df in (light, heavy):
+        st = df.attrs["traffic_state"]
+        assert st["green_ends"] >= len(approaches)
+    # no background: nothing queues as a green ends (the train's own approach is not observed)
+    assert light.attrs["traffic_state"]["cycle_failure_share"] == 0.0
+    assert light.attrs["traffic_state"]["residual_queue_veh_per_lane"] == 0.0
+    st = heavy.attrs["traffic_state"]
+    assert st["cycle_failure_share"] > 0.0 and st["residual_queue_veh_per_lane"] > 0.0
+
+
+def test_ends_of_green_are_one_cycle_apart_and_stop_when_the_train_passes(cfg, cache,
+                                                                         approaches):
+    net = build_network(cfg, cache)
+    spec = traffic._prepare(cfg, "p", 900.0, DWELL, 5, cache)
+    out = traffic._run_in_worker(spec)
+    ends = out["_green_ends"]
+    t_ins = float(out["_insert_s"][0])
+    for j, (tls, *_rest, chain, _free) in enumerate(approaches):
+        t = ends[ends[:, 1] == j, 0]
+        assert len(t) > 0, tls
+        # read at SUMO's predicted switches: none missed (static programs)
+        np.testing.assert_allclose(np.diff(t), _cycle_s(net, tls))
+        passed = t_ins + out["time_s"][np.searchsorted(out["chainage_m"], chain)]
+        assert t.max() <= passed
+
+
+def test_the_report_notes_saturated_trips_only():
+    rows = pd.DataFrame({"pattern": ["wd.am", "wd.am", "wd.op"], "trip": [0, 1, 0],
+                         "vehicles_per_hour": [1350.0, 1350.0, 600.0],
+                         "cycle_failure_share": [0.62, 0.4, 0.02],
+                         "saturated": pd.array([True, False, None], dtype="boolean")})
+    note = saturation_note(rows)
+    assert "1 of 3 sample trips" in note and "wd.am (1 of 2 trips, 1,350 veh/h, 62 %" in note
+    assert "wd.op" not in note
+    rows["saturated"] = pd.array([False, False, None], dtype="boolean")
+    assert saturation_note(rows) == ""
+    assert saturation_note(rows.iloc[:0]) == ""
