@@ -870,8 +870,8 @@ def finish(plan: Plan, trajectories: Sequence[pd.DataFrame],
                        inplace=True, kind="stable")
         df.reset_index(drop=True, inplace=True)
     return {"trajectories": traj.sort_values(["pattern", "trip", "time_s"], kind="stable")
-            .reset_index(drop=True), "traffic": traffic_rows(trajectories), "wheel_loads": wl, "comfort": cf, "spectra": sp,
-            "damage": dmg, **extra}
+            .reset_index(drop=True), "traffic": traffic_rows(trajectories),
+            "wheel_loads": wl, "comfort": cf, "spectra": sp, "damage": dmg, **extra}
 
 
 def new_run_id(now=None) -> str:

@@ -22,12 +22,12 @@ import pickle
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["SIGNAL_REACH_M", "TRAIN_ID", "TRAJECTORY_COLUMNS", "SignalWait", "TripFailed",
-           "TripPlan", "run_trip"]
+__all__ = ["SIGNAL_REACH_M", "TRAIN_ID", "TRAJECTORY_COLUMNS", "Approach", "SignalWait",
+           "TripFailed", "TripPlan", "run_trip"]
 
 #: SUMO vehicle id of the train.
 TRAIN_ID = "train"
@@ -48,6 +48,19 @@ class SignalWait:
     chainage_m: float
     wait_s: float
     time_s: float       # since the train's insertion, when the wait began
+
+
+class Approach(NamedTuple):
+    """A signalised approach of the route whose ends of green a trip records
+    (:func:`pipeline.traffic.route_approaches`)."""
+
+    tls_id: str
+    links: tuple[int, ...]      # the signal's links of the route movement
+    lanes: tuple[str, ...]      # the approach lanes they leave from
+    edge: str                   # the approach edge
+    chainage_m: float           # the stop line's chainage [m]
+    from_s: float               # observed from this simulation time [s] (the traffic's arrival)
+    index: int                  # its place among the route's approaches
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,11 +96,10 @@ class TripPlan:
     end_stop : str
         A section that ends at a bus stop: the recording ends as the train moves off from it
         (that step's row is the next section's first), and ``run_trip`` gives ``_split_s``.
-    approaches : tuple of (tls_id, link indices, lane ids, edge id, chainage_m, observe_from_s)
-        The route's signalised approaches whose ends of green are recorded (``_green_ends``):
-        the signal, its links of the route's movement, the approach lanes they leave from, the
-        approach edge, the stop line's chainage [m], and the simulation time [s] before which
-        the background traffic cannot have reached it (:func:`pipeline.traffic.route_approaches`).
+    approaches : tuple of Approach
+        The route's signalised approaches whose ends of green are recorded (``_green_ends``),
+        each with the simulation time [s] before which the background traffic cannot have
+        reached it.
     """
 
     sumo_args: tuple[str, ...]
@@ -104,7 +116,7 @@ class TripPlan:
     additional: str = ""
     chainage_offset_m: float = 0.0
     end_stop: str = ""
-    approaches: tuple[tuple[str, tuple[int, ...], tuple[str, ...], str, float, float], ...] = ()
+    approaches: tuple[Approach, ...] = ()
 
 
 class TripFailed(Exception):
@@ -145,7 +157,7 @@ def run_trip(plan: TripPlan) -> dict[str, Any]:
         The :data:`TRAJECTORY_COLUMNS` as arrays (``edge`` and ``stop_id`` of dtype object),
         ``_insert_s`` (the train's insertion time [s], a one-element array),
         ``_signal_waits`` (a list of :class:`SignalWait`), ``_green_ends`` (an ``(n, 3)``
-        array: simulation time [s], index into ``plan.approaches``, cars still halting on the
+        array: simulation time [s], the approach's ``index``, cars still halting on the
         approach lanes as that green ended; see :func:`_green_end_watch`) and, with
         ``plan.end_stop``, ``_split_s``: the times [s] the train came to stand at that stop and
         moved off from it (the moving row, not recorded here).
@@ -319,7 +331,7 @@ def _drive(libsumo, plan: TripPlan):
 def _green_end_watch(libsumo, approaches, ends: list):
     """A function ``(now, chainage, road)``, called every step (before the train's insertion
     with chainage -inf), that records in ``ends`` each end of green at the approaches the
-    train has not passed yet: ``(time, approach index, cars halting on its approach lanes)``.
+    train has not passed yet: ``(time, Approach.index, cars halting on its approach lanes)``.
 
     A green ends at the first step at which none of the route movement's links of the signal
     shows green (``G``/``g``). The cars halting then (SUMO's halting: slower than 0.1 m/s) are
@@ -329,7 +341,7 @@ def _green_end_watch(libsumo, approaches, ends: list):
     cycle, not one a step; an actuated signal that ends a phase early is read at its predicted
     switch, a few steps late. An approach is not observed while the train is on its edge (a
     train standing at a stop there holds cars that are not the signal's queue), before its
-    ``observe_from_s`` (the corridor is still filling) or once the train has passed its stop
+    ``from_s`` (the corridor is still filling) or once the train has passed its stop
     line.
     """
     if not approaches:
@@ -342,17 +354,18 @@ def _green_end_watch(libsumo, approaches, ends: list):
 
     def watch(now: float, chain: float, road: str) -> None:
         nonlocal first
-        while first < n and approaches[first][4] <= chain:
+        while first < n and approaches[first].chainage_m <= chain:
             first += 1
         for j in range(first, n):
             if now < check[j]:
                 continue
-            tls, links, lanes, edge, _at, from_s = approaches[j]
-            state = tl.getRedYellowGreenState(tls)
-            check[j] = tl.getNextSwitch(tls)
-            now_green = any(state[i] in "Gg" for i in links)
-            if green[j] and not now_green and now >= from_s and road != edge:
-                ends.append((now, j, sum(lane.getLastStepHaltingNumber(ln) for ln in lanes)))
+            a = approaches[j]
+            state = tl.getRedYellowGreenState(a.tls_id)
+            check[j] = tl.getNextSwitch(a.tls_id)
+            now_green = any(state[i] in "Gg" for i in a.links)
+            if green[j] and not now_green and now >= a.from_s and road != a.edge:
+                ends.append((now, a.index,
+                             sum(lane.getLastStepHaltingNumber(ln) for ln in a.lanes)))
             green[j] = now_green
 
     return watch

@@ -92,6 +92,7 @@ from pipeline.sumo_network import (
 from pipeline.sumo_trip import (
     TRAJECTORY_COLUMNS,
     WORKER_CODE,
+    Approach,
     SignalWait,
     TripFailed,
     TripPlan,
@@ -142,7 +143,7 @@ class _TripSpec:
     lane_changes: bool = False      # the route needs a lane change somewhere
     geometry: RouteGeometry | None = None
     splits: tuple[str, ...] = ()    # bus stops between sections ([sumo] section_m)
-    approaches: tuple = ()          # route_approaches(), observed for the traffic state
+    approaches: tuple[Approach, ...] = ()   # route_approaches(), for the traffic state
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,13 +191,13 @@ SATURATED_FAILURE_SHARE = 0.5
 MIN_GREEN_ENDS = 10
 
 
-def route_approaches(net_file, geometry: RouteGeometry) -> tuple[tuple, ...]:
-    """The route's signalised approaches, in route order, as
-    ``(tls_id, link indices, lane ids, edge id, chainage_m, free_s)``: for each signal on the
-    route (:attr:`RouteGeometry.signals`), the signal's links from the route edge that reaches
-    it to the next route edge (the route's movement, all lanes, not only the train's), the
-    lanes they leave from, that edge, the stop line's chainage [m] and a car's free-flow time
-    [s] from the route's start to the stop line (each route edge's length at its speed limit).
+def route_approaches(net_file, geometry: RouteGeometry) -> tuple[Approach, ...]:
+    """The route's signalised approaches, in route order: for each signal on the route
+    (:attr:`RouteGeometry.signals`), the signal's links from the route edge that reaches it to
+    the next route edge (the route's movement, all lanes, not only the train's), the lanes
+    they leave from, that edge and the stop line's chainage [m]; ``from_s`` is a car's
+    free-flow time [s] from the route's start to the stop line (each route edge's length at
+    its speed limit), which :func:`_observed_approaches` turns into a simulation's time.
     """
     net = read_net(str(net_file))
     edges = geometry.route_edges
@@ -205,7 +206,7 @@ def route_approaches(net_file, geometry: RouteGeometry) -> tuple[tuple, ...]:
         t += geometry.lane_length_m[e] / net.getEdge(e).getSpeed()
         free[e] = t
     by_node = {net.getEdge(e).getToNode().getID(): i for i, e in enumerate(edges[:-1])}
-    out = []
+    out: list[Approach] = []
     for sig in geometry.signals:
         i = by_node.get(sig.junction)
         if i is None:
@@ -215,13 +216,13 @@ def route_approaches(net_file, geometry: RouteGeometry) -> tuple[tuple, ...]:
                  if c.getTo().getID() == e_out and c.getTLSID() == sig.tls_id]
         if not conns:
             continue
-        out.append((sig.tls_id, tuple(sorted({c.getTLLinkIndex() for c in conns})),
-                    tuple(sorted({c.getFromLane().getID() for c in conns})), edges[i],
-                    float(sig.chainage_m), free[edges[i]]))
+        out.append(Approach(sig.tls_id, tuple(sorted({c.getTLLinkIndex() for c in conns})),
+                            tuple(sorted({c.getFromLane().getID() for c in conns})), edges[i],
+                            float(sig.chainage_m), free[edges[i]], len(out)))
     return tuple(out)
 
 
-def traffic_state(green_ends: np.ndarray, approaches: tuple[tuple, ...]) -> dict:
+def traffic_state(green_ends: np.ndarray, approaches: tuple[Approach, ...]) -> dict:
     """A trip's traffic state at the signals ahead of the train, from its ends of green
     (``_green_ends`` of :func:`pipeline.sumo_trip.run_trip`).
 
@@ -259,7 +260,7 @@ def traffic_state(green_ends: np.ndarray, approaches: tuple[tuple, ...]) -> dict
     if n == 0:
         return {"green_ends": 0, "cycle_failure_share": float("nan"),
                 "residual_queue_veh_per_lane": float("nan"), "saturated": None}
-    lanes = np.array([len(a[2]) for a in approaches], dtype=float)
+    lanes = np.array([len(a.lanes) for a in approaches], dtype=float)
     left = ends[:, 2]
     share = float(np.mean(left > 0))
     return {"green_ends": int(n), "cycle_failure_share": share,
@@ -408,8 +409,8 @@ def _trip_plan(spec: _TripSpec, folder: Path,
 
 
 def _observed_approaches(spec: _TripSpec, section: _Section | None, begin: float) -> tuple:
-    """The approaches a trip's simulation (or one section's) observes, each with the time
-    [s] from which its background can have reached it: ``begin`` plus a car's free-flow time
+    """The approaches a trip's simulation (or one section's) observes, each with ``from_s``
+    the time [s] from which its background can have reached it: ``begin`` plus a car's free-flow time
     from where the simulated traffic starts (the route's start, or the section's stretch) to
     its stop line. A section observes the approaches between its start and end stops (the
     next one observes those beyond)."""
@@ -421,12 +422,11 @@ def _observed_approaches(spec: _TripSpec, section: _Section | None, begin: float
     if section is not None and section.end_stop:
         hi = spec.geometry.stops[section.end_stop].end_m
     entry = 0.0 if section is None else max(0.0, _section_window(spec, section)[0])
-    at = [0.0] + [a[4] for a in spec.approaches]
-    free = [0.0] + [a[5] for a in spec.approaches]
+    at = [0.0] + [a.chainage_m for a in spec.approaches]
+    free = [0.0] + [a.from_s for a in spec.approaches]
     t_entry = float(np.interp(entry, at, free))
-    return tuple((tls, links, lanes, edge, chain, begin + max(0.0, free_s - t_entry))
-                 for tls, links, lanes, edge, chain, free_s in spec.approaches
-                 if lo < chain <= hi)
+    return tuple(a._replace(from_s=begin + max(0.0, a.from_s - t_entry))
+                 for a in spec.approaches if lo < a.chainage_m <= hi)
 
 
 def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
@@ -442,18 +442,7 @@ def _run_trip(spec: _TripSpec) -> dict[str, np.ndarray]:
         except TripFailed as exc:
             raise TrafficSimulationError(str(exc)) from None
     out["_depart_s"] = np.asarray([depart])
-    _index_ends(spec, plan, out)
     return out
-
-
-def _index_ends(spec: _TripSpec, plan: TripPlan, out: dict) -> None:
-    """The worker's ends of green index ``plan.approaches`` (a section's share of them):
-    re-index them into ``spec.approaches``, the route's."""
-    ends = out["_green_ends"]
-    if len(ends):
-        index = {(a[0], a[4]): i for i, a in enumerate(spec.approaches)}
-        to_route = np.array([index[(a[0], a[4])] for a in plan.approaches], dtype=float)
-        ends[:, 1] = to_route[ends[:, 1].astype(int)]
 
 
 def _frame(arrays: Mapping[str, np.ndarray]) -> pd.DataFrame:
@@ -547,7 +536,6 @@ def _run_plan_in_worker(spec: _TripSpec, section: _Section | None) -> dict[str, 
         result = pickle.loads(result_file.read_bytes())
     if "ok" in result:
         result["ok"]["_depart_s"] = np.asarray([depart])
-        _index_ends(spec, plan, result["ok"])
         return result["ok"]
     raise TrafficSimulationError(result["message"])
 

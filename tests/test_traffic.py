@@ -24,6 +24,7 @@ import pytest
 from pipeline import traffic
 from pipeline.config import ConfigError, TrainVehicleType, load_route
 from pipeline.sumo_network import build_network, read_net
+from pipeline.sumo_trip import Approach
 from pipeline.traffic import TrafficConfigError
 from reports.route_data import saturation_note
 
@@ -430,10 +431,10 @@ def approaches(cfg, cache):
 def test_approaches_are_the_route_movement_at_each_signal(cfg, cache, approaches):
     geo = traffic.route_geometry(cfg, cache)
     net = read_net(str(build_network(cfg, cache)))
-    assert [a[0] for a in approaches] == [s.tls_id for s in geo.signals]
-    assert [a[4] for a in approaches] == [s.chainage_m for s in geo.signals]
+    assert [a.tls_id for a in approaches] == [s.tls_id for s in geo.signals]
+    assert [a.chainage_m for a in approaches] == [s.chainage_m for s in geo.signals]
     edges = cfg.route_edges
-    for tls, links, lanes, edge, _chain, _free in approaches:
+    for tls, links, lanes, edge, *_ in approaches:
         nxt = edges[edges.index(edge) + 1]
         # every lane of the approach edge that leads on along the route, each link the signal's
         assert lanes == tuple(sorted(ln.getID() for ln in net.getEdge(edge).getLanes()
@@ -443,13 +444,14 @@ def test_approaches_are_the_route_movement_at_each_signal(cfg, cache, approaches
         assert links == tuple(sorted(c.getTLLinkIndex() for c in conns))
         assert all(c.getTLSID() == tls for c in conns)
     # a car's free-flow time grows along the route, at most the lane speeds'
-    free = np.array([a[5] for a in approaches])
+    free = np.array([a.from_s for a in approaches])
     assert np.all(np.diff(free) > 0)
-    assert free[0] >= approaches[0][4] / max(net.getEdge(e).getSpeed() for e in edges)
+    assert free[0] >= approaches[0].chainage_m / max(net.getEdge(e).getSpeed() for e in edges)
 
 
 def test_traffic_state_from_ends_of_green():
-    appr = (("J1", (0,), ("a_0", "a_1"), "a", 100.0, 5.0), ("J2", (0,), ("b_0",), "b", 900.0, 60.0))
+    appr = (Approach("J1", (0,), ("a_0", "a_1"), "a", 100.0, 5.0, 0),
+            Approach("J2", (0,), ("b_0",), "b", 900.0, 60.0, 1))
     ends = np.array([[90, 0, 0], [180, 0, 4], [150, 1, 1], [240, 1, 0]], dtype=float)
     st = traffic.traffic_state(ends, appr)
     assert st["green_ends"] == 4
@@ -495,7 +497,7 @@ def test_ends_of_green_are_one_cycle_apart_and_stop_when_the_train_passes(cfg, c
     out = traffic._run_in_worker(spec)
     ends = out["_green_ends"]
     t_ins = float(out["_insert_s"][0])
-    for j, (tls, *_rest, chain, _free) in enumerate(approaches):
+    for j, (tls, *_rest, chain, _free, _index) in enumerate(approaches):
         t = ends[ends[:, 1] == j, 0]
         assert len(t) > 0, tls
         # read at SUMO's predicted switches: none missed (static programs)
