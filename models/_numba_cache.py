@@ -1,7 +1,7 @@
 """Keep numba's on-disk cache of the compiled kernels consistent with all of their sources.
 
 numba's cache (``cache=True``) checks only the time stamp and size of the file that defines a
-compiled function. The kernels of ``models.quarter_car`` and ``models.multibody`` inline
+compiled function. The kernels of ``models.quarter_car``, ``models.multibody`` and ``models.batch`` inline
 ``models.control.damping_law``: after a change to ``control.py`` alone numba would keep loading
 kernels compiled with the old control laws. :func:`invalidate_if_stale` closes that gap: it
 hashes every source file of the package that holds compiled code and, when the hash differs
@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 
 #: files whose compiled functions call one another; a change in any of them invalidates all
-SOURCES = ("control.py", "quarter_car.py", "multibody.py")
+SOURCES = ("control.py", "quarter_car.py", "multibody.py", "batch.py", "_lanes.py")
 STAMP = "numba-sources.sha256"
 
 

@@ -606,6 +606,72 @@ def damping_law(code, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, 
     raise ValueError("damping_law: unknown strategy code (not a row of models.control.LAWS)")
 
 
+@numba.njit(cache=True)
+def damping_laws(code, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, gain,
+                 out):
+    """:func:`damping_law` of one strategy ``code`` for many corners: ``out[row, d]`` [N s/m].
+
+    Every argument but ``code``, ``row`` and ``u`` is a 2-D array with a row of one value per
+    corner; row ``row`` of each is read (of ``out``, written): a kernel passes its per-run
+    tables whole (a row's slice would cost a reference count). Equal to :func:`damping_law`
+    corner by corner, to the bit: the same law functions, inlined, with the strategy chosen
+    once for all corners instead of once per corner (:mod:`models.batch`).
+
+    Raises
+    ------
+    ValueError
+        If ``code`` is not a row of :data:`LAWS`.
+    """
+    n = out.shape[1]
+    if code == _PASSIVE:
+        for d in range(n):
+            out[row, d] = passive_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                       c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                       b2[row, d], u, gain[row, d])
+    elif code == _SH:
+        for d in range(n):
+            out[row, d] = sh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                  b2[row, d], u, gain[row, d])
+    elif code == _GH:
+        for d in range(n):
+            out[row, d] = gh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                  b2[row, d], u, gain[row, d])
+    elif code == _ADD:
+        for d in range(n):
+            out[row, d] = add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                   c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                   b2[row, d], u, gain[row, d])
+    elif code == _SH_ADD:
+        for d in range(n):
+            out[row, d] = sh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                      c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                      b2[row, d], u, gain[row, d])
+    elif code == _GH_ADD:
+        for d in range(n):
+            out[row, d] = gh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                      c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                      b2[row, d], u, gain[row, d])
+    elif code == _MIXED_SH_GH:
+        for d in range(n):
+            out[row, d] = mixed_sh_gh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                           c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                           b2[row, d], u, gain[row, d])
+    elif code == _IMPROVED:
+        for d in range(n):
+            out[row, d] = improved_sh_gh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                                  b2[row, d], u, gain[row, d])
+    elif code == _CLIPPED:
+        for d in range(n):
+            out[row, d] = clipped_hybrid_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                                              c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                                              b2[row, d], u, gain[row, d])
+    else:
+        raise ValueError("damping_laws: unknown strategy code (not a row of models.control.LAWS)")
+
+
 def damping(strategy: str, z2d: float, z1d: float, z2dd: float, z1dd: float, car,
             options: ControllerOptions | None = None) -> float:
     """Damping [N s/m] that ``strategy`` commands for one corner of ``car`` (a QuarterCar).

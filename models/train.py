@@ -969,21 +969,114 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     if not isinstance(params, TrainParams):
         raise ValueError(f"params must be a TrainParams, got {type(params).__name__}")
     code = strategy_code(strategy)
+    dt, output_every, trajectory, knots = _checked_run(trajectory, dt, output_every, load_grid)
+    ctrl = controller_options(options)
+    hold = ctrl.hold_steps(dt)
+    tracks, x0, dx, nn = _tracks(road_left, road_right)
+    params, u, gain, cp = _law_system(params, law_params, ctrl, wheel_delays)
+    grid = load_grid
+    given = knots is None  # the steps' values given per step (else evaluated from knots)
+    out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage if given else None,
+                 trajectory.accel if given else None, dt, hold,
+                 ctrl.damper_time_constant_s, u, gain, output_every,
+                 dwell_steps=ctrl.dwell_steps(dt), series=bool(series),
+                 speed=trajectory.speed if grid is not None and given else None,
+                 cell_dx=grid.cell_m if grid is not None else 0.0,
+                 n_cells=grid.n_cells if grid is not None else 0,
+                 segments=grid.segments if grid is not None else None,
+                 method=integrator,
+                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None,
+                 knots=knots)
+    return _result(out, STRATEGIES[code], params, cp, dt, output_every, trajectory, knots,
+                   grid, series)
+
+
+
+def simulate_lanes(params: TrainParams, strategies, road_left, road_right, trajectory,
+                   dt: float, *, output_every: int = 1, wheel_delays: bool = True,
+                   law_params=None, load_grid: LoadGrid | None = None,
+                   hold_at_rest: bool = False, **options) -> list[TrainResult]:
+    """Simulate several strategies over one trip together; one result per strategy.
+
+    What :func:`simulate` returns with ``series=False`` and ``integrator="ab2"`` for each of
+    ``strategies``, to the bit, in one pass over the trip: the runs are lanes of
+    :func:`models.batch.integrate_lanes` (:data:`models.batch.LANES` at a time), which
+    computes the trip's road, steps and cells once for all of them and each right-hand side
+    on vector rows of the lanes (``bench/train.py``: the route's strategies 1.5-1.8 times
+    faster than one after another).
+
+    Parameters
+    ----------
+    strategies : sequence of str
+        One run per entry (a strategy may appear more than once, e.g. with other
+        ``law_params``).
+    law_params : sequence of (models.control.LawParams or None), optional
+        One per strategy (None: the train's own).
+    Others as :func:`simulate` (controller ``options`` are shared by all runs).
+    """
+    from models import batch
+
+    if not isinstance(params, TrainParams):
+        raise ValueError(f"params must be a TrainParams, got {type(params).__name__}")
+    strategies = list(strategies)
+    if not strategies:
+        raise ValueError("simulate_lanes needs at least one strategy")
+    codes = [strategy_code(s) for s in strategies]
+    lps = [None] * len(strategies) if law_params is None else list(law_params)
+    if len(lps) != len(strategies):
+        raise ValueError(f"law_params: one per strategy ({len(strategies)}), got {len(lps)}")
+    dt, output_every, trajectory, knots = _checked_run(trajectory, dt, output_every, load_grid)
+    ctrl = controller_options(options)
+    tracks, x0, dx, nn = _tracks(road_left, road_right)
+    runs = [_law_system(params, lp, ctrl, wheel_delays) for lp in lps]
+    grid = load_grid
+    given = knots is None
+    # whole groups of LANES runs; a remainder too small to fill a group's cost runs alone
+    n_lanes = len(codes) // batch.LANES * batch.LANES
+    if len(codes) - n_lanes >= batch.MIN_GROUP:
+        n_lanes = len(codes)
+    alone = [simulate(params, strategies[k], road_left, road_right, trajectory, dt,
+                      output_every=output_every, wheel_delays=wheel_delays,
+                      law_params=lps[k], load_grid=load_grid, series=False, integrator="ab2",
+                      hold_at_rest=hold_at_rest, **options)
+             for k in range(n_lanes, len(codes))]
+    if not n_lanes:
+        return alone
+    codes, runs = codes[:n_lanes], runs[:n_lanes]
+    outs = batch.run_lanes(
+        [r[3] for r in runs], codes, tracks, x0, dx, nn,
+        trajectory.chainage if given else None, trajectory.accel if given else None, dt,
+        ctrl.hold_steps(dt), ctrl.damper_time_constant_s, [r[1] for r in runs],
+        [r[2] for r in runs], output_every, dwell_steps=ctrl.dwell_steps(dt),
+        speed=trajectory.speed if grid is not None and given else None,
+        cell_dx=grid.cell_m if grid is not None else 0.0,
+        n_cells=grid.n_cells if grid is not None else 0,
+        segments=grid.segments if grid is not None else None,
+        rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None, knots=knots)
+    return [_result(out, STRATEGIES[c], r[0], r[3], dt, output_every, trajectory, knots, grid,
+                    False) for out, c, r in zip(outs, codes, runs)] + alone
+
+def _checked_run(trajectory, dt, output_every, load_grid):
+    """The checked (dt, output_every, trajectory at dt or None, knots or None) of a run."""
     dt = check_dt(dt)
     if not isinstance(trajectory, Trajectory | KnotTrajectory):
         raise ValueError(f"trajectory must be a models.train.Trajectory or KnotTrajectory, got "
                          f"{type(trajectory).__name__}")
     if int(output_every) != output_every or output_every < 1:
         raise ValueError(f"output_every must be a whole number >= 1, got {output_every!r}")
-    output_every = int(output_every)
+    if load_grid is not None and not isinstance(load_grid, LoadGrid):
+        raise ValueError(f"load_grid must be a models.train.LoadGrid, got "
+                         f"{type(load_grid).__name__}")
     knots = None
     if isinstance(trajectory, KnotTrajectory):
         knots = trajectory.with_dt(dt).knots()
     elif not math.isclose(trajectory.dt, dt, rel_tol=1e-9):
         trajectory = trajectory.resample(dt)
-    ctrl = controller_options(options)
-    hold = ctrl.hold_steps(dt)
-    tracks, x0, dx, nn = _tracks(road_left, road_right)
+    return dt, int(output_every), trajectory, knots
+
+
+def _law_system(params: TrainParams, law_params, ctrl, wheel_delays: bool):
+    """(params, u, gain, compiled system) of a run with ``law_params`` (or the train's)."""
     gain = params.c_max if ctrl.mixed_gain is None else float(ctrl.mixed_gain)
     u = ctrl.mixed_weight
     thresholds = (None, None)
@@ -999,34 +1092,25 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
         params = dataclasses.replace(params, c_passive=c_passive, c_min=c_min, c_max=c_max)
         thresholds = (lp.get("b1"), lp.get("b2"))
     cp = params.system(wheel_delays=wheel_delays, thresholds=thresholds).compile(G)
-    grid = load_grid
-    if grid is not None and not isinstance(grid, LoadGrid):
-        raise ValueError(f"load_grid must be a models.train.LoadGrid, got {type(grid).__name__}")
-    given = knots is None  # the steps' values given per step (else evaluated from knots)
-    out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage if given else None,
-                 trajectory.accel if given else None, dt, hold,
-                 ctrl.damper_time_constant_s, u, gain, output_every,
-                 dwell_steps=ctrl.dwell_steps(dt), series=bool(series),
-                 speed=trajectory.speed if grid is not None and given else None,
-                 cell_dx=grid.cell_m if grid is not None else 0.0,
-                 n_cells=grid.n_cells if grid is not None else 0,
-                 segments=grid.segments if grid is not None else None,
-                 method=integrator,
-                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None,
-                 knots=knots)
+    return params, u, gain, cp
+
+
+def _result(out: dict, strategy: str, params: TrainParams, cp, dt: float, output_every: int,
+            trajectory, knots, grid, series: bool) -> TrainResult:
+    """The :class:`TrainResult` of a kernel's outputs (:func:`models.multibody.run`'s dict)."""
     sums = None if grid is None else LoadSums(
         grid, out["cell_d"], out["cell_f"], out["cell_s"], out["seg_d"], out["seg_f2"],
         out["seg_max"])
     nb = 3 * params.n_cars
     sl = slice(None, None, output_every)
-    if given:
+    if knots is None:
         t_out, x_out, v_out, a_out = (np.ascontiguousarray(a[sl]) for a in (
             trajectory.t, trajectory.chainage, trajectory.speed, trajectory.accel))
     else:  # the stored steps' values (rows), as the kernel evaluated them; times as _resample's
         t_out = knots.t0 + dt * np.arange(0, knots.n_steps, output_every)
         x_out, v_out, a_out = out["traj"]
     return TrainResult(
-        strategy=STRATEGIES[code], params=params, dt=dt, output_every=output_every,
+        strategy=strategy, params=params, dt=dt, output_every=output_every,
         t=t_out, chainage=x_out, speed=v_out, accel=a_out, wheel_names=params.wheel_names,
         wheel_offset_m=cp.ty_off.copy(), static_wheel_load=cp.statics.tyre_load.copy(),
         tyre_force_dynamic=out["tyre"], wheel_displacement=out["q"][nb:],
