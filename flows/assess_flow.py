@@ -3,6 +3,12 @@
 extract (plan the route) -> transform (SUMO trips, vehicle simulations fanned out over
 (pattern, strategy, seed)) -> load (atomic Parquet datasets, artifacts, report).
 
+Vehicle runs: one ``simulate-vehicle`` task per day type and strategy, the unit of caching.
+The strategies of a day type that are not cached yet (two or more) are simulated together
+first, a ``simulate-lanes`` task per sample trip (:func:`pipeline.assess.run_vehicles`: the
+lanes of one kernel, each run equal to the strategy's run alone), and their
+``simulate-vehicle`` tasks take those runs as their result.
+
 Task runners: a process pool by default (libsumo is not thread-safe; each SUMO trip also runs
 in its own child process) that starts a fresh pool when a worker process is killed
 (:mod:`flows.runners`), or Dask (``runner="dask"``) on an existing dask.distributed scheduler
@@ -155,7 +161,8 @@ def simulate_traffic(sumo: SumoConfig, input_hashes: dict, pattern: str, trips: 
       cache_key_fn=vehicle_key, cache_expiration=timedelta(days=CACHE_DAYS),
       persist_result=True, **TRIM)
 def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, strategy: str,
-                     n_runs: int, jobs: list, trajectories: list) -> list:
+                     n_runs: int, jobs: list, trajectories: list,
+                     precomputed: list | None = None) -> list:
     """The train with one damper strategy over every sample trip of a day type
     (``input_hashes``, the vehicle stage's :func:`pipeline.assess.stage_hashes`, and the runs'
     traffic ``jobs`` key the cache; ``n_runs`` names the task).
@@ -165,8 +172,20 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
     a Prefect task costs about 0.1 s of wall time on top of its work here
     (``bench/prefect_overhead.py``) and a demo vehicle run one or two seconds. A new strategy
     still runs only its own tasks; a changed pavement, none.
+
+    ``precomputed``: the results of :func:`simulate_lanes` for the day type's patterns, which
+    simulated this strategy with others (then ``trajectories`` may be empty; not part of the
+    cache key: the runs are the same, to the bit).
     """
     _fault_injection("simulate-vehicle")
+    if precomputed is not None:
+        # the runs were simulated with the day type's other strategies (simulate_lanes, one
+        # task per pattern, in the order of jobs); their path loads are stored under this
+        # task's cache key already
+        cases = [c for part in precomputed for c in part[strategy]]
+        if len(cases) != len(jobs):
+            raise RuntimeError(f"{len(jobs)} runs but {len(cases)} simulated with the lanes")
+        return cases
     flat = [t for bundle in trajectories for t in bundle]
     if len(flat) != len(jobs):
         raise RuntimeError(f"{len(jobs)} runs but {len(flat)} trajectories")
@@ -180,6 +199,28 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
         case["path_loads"] = store.put(key, i, case["path_loads"])
         cases.append(case)
     return cases
+
+
+@task(name="simulate-lanes",
+      task_run_name="lanes {day_type} {pattern} trip {trip} ({n_strategies} strategies)",
+      cache_policy=NO_CACHE, **TRIM)
+def simulate_lanes(config: RouteConfig, day_type: str, pattern: str, trip: int,
+                   n_strategies: int, strategies: list, job: dict, index: int, keys: list,
+                   trajectories: list, position: int) -> dict:
+    """Several strategies' runs over one sample trip at once
+    (:func:`pipeline.assess.run_vehicles`, the lanes of one kernel): ``{strategy: [case]}``.
+
+    ``trajectories`` is the trip's pattern's traffic result, the trip at ``position``. Not
+    cached itself: its runs become the results of the strategies' own
+    :func:`simulate_vehicle` tasks (``precomputed``), cached under their keys; each run's path
+    loads are stored under its strategy's key (``keys``) at the trip's place ``index`` in the
+    day type's runs, where :func:`simulate_vehicle` would have stored them.
+    """
+    _fault_injection("simulate-lanes")
+    store = damage.PathLoadStore()
+    cases = assess.run_vehicles(config, pattern, strategies, trip, trajectories[position])
+    return {s: [dict(case, path_loads=store.put(key, index, case["path_loads"]))]
+            for s, key, case in zip(strategies, keys, cases)}
 
 
 @task(name="compute-damage", task_run_name="damage {kind} {strategy}",
@@ -212,6 +253,19 @@ def build_report(out_dir: str, route: str, run_id: str) -> str:
     from reports.route_report import build_report as _build
 
     return str(_build(out_dir, route, run_id))
+
+
+def _cached(key: str) -> bool:
+    """Whether :func:`simulate_vehicle` has a live cached result under ``key`` (Prefect's
+    result store, as the task's own cache lookup reads it). A wrong answer costs time only:
+    a cached strategy simulated with the others is then taken from the cache all the same, and
+    one thought cached but not runs alone."""
+    from prefect.results import get_result_store
+
+    try:
+        return bool(get_result_store().update_for_task(simulate_vehicle).exists(key))
+    except Exception:  # pragma: no cover - any failure to read the store: simulate it
+        return False
 
 
 def _take(futures: list) -> list:
@@ -366,12 +420,40 @@ def assess_route(route_dir: str, out_dir: str = "out",
         damage.PathLoadStore().prune((CACHE_DAYS + 1) * 86400.0)
         calls: list = []  # (day type, strategy, jobs) of each vehicle task, in order
 
-        def submit_vehicle(day, s, jobs, tfs, task=vehicle):
+        def submit_vehicle(day, s, jobs, tfs, task=vehicle, precomputed=None):
+            if precomputed is not None:
+                return task.submit(plan.config, v_hashes, day, s, len(jobs), jobs, [],
+                                   precomputed)
             return task.submit(plan.config, v_hashes, day, s, len(jobs), jobs, tfs)
+
+        lanes: dict = {}  # day type -> (strategies simulated together, a future per pattern)
+
+        def lanes_call(day, jobs, tfs):
+            # the day type's strategies whose runs are not cached, together (if they are
+            # enough to fill the kernel's lanes), one task per pattern
+            if day not in lanes:
+                keys = {s: vehicle_key(None, {"input_hashes": v_hashes, "strategy": s,
+                                              "jobs": jobs}) for s in plan.strategies}
+                todo = [s for s in plan.strategies if not (use_cache and _cached(keys[s]))]
+                futures = []
+                if len(todo) >= 2:
+                    by_pattern = dict(zip(dict.fromkeys(j["pattern"] for j in jobs), tfs))
+                    seen: dict = {}
+                    for i, job in enumerate(jobs):  # a task per trip, in the order of jobs
+                        k = seen[job["pattern"]] = seen.get(job["pattern"], -1) + 1
+                        futures.append(simulate_lanes.submit(
+                            plan.config, day, job["pattern"], job["trip"], len(todo), todo,
+                            job, i, [keys[s] for s in todo], by_pattern[job["pattern"]], k))
+                else:
+                    todo = []
+                lanes[day] = (todo, futures)
+            return lanes[day]
 
         def vehicle_call(day, s, jobs, tfs):
             calls.append((day, s, jobs))
-            return submit_vehicle(day, s, jobs, tfs)
+            todo, futures = lanes_call(day, jobs, tfs)
+            return submit_vehicle(day, s, jobs, tfs,
+                                  precomputed=futures if s in todo else None)
 
         def gather(traj_futures, case_futures):
             _progress(traj_futures + case_futures, f"{plan.route}: simulations")

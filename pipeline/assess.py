@@ -686,6 +686,40 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     """
     from models import train
 
+    params, left, right, traj, grid = _vehicle_inputs(cfg, trajectory)
+    res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
+                         output_every=OUTPUT_EVERY, controller=cfg.control.options(),
+                         law_params=cfg.control.law_params(strategy), load_grid=grid,
+                         series=False, integrator=VEHICLE_INTEGRATOR,
+                         hold_at_rest=VEHICLE_HOLD_AT_REST)
+    return _vehicle_case(cfg, pattern, strategy, trip, res)
+
+
+def run_vehicles(cfg: RouteConfig, pattern: str, strategies: Sequence[str], trip: int,
+                 trajectory: pd.DataFrame) -> list[dict[str, pd.DataFrame]]:
+    """:func:`run_vehicle` of each of ``strategies`` over one sample trip, in one pass.
+
+    The runs are lanes of one kernel (:func:`models.train.simulate_lanes`): the same results,
+    to the bit, in about 0.6 of the time of one run after another.
+    """
+    from models import train
+
+    params, left, right, traj, grid = _vehicle_inputs(cfg, trajectory)
+    results = train.simulate_lanes(
+        params, strategies, left, right, traj, VEHICLE_DT_S, output_every=OUTPUT_EVERY,
+        controller=cfg.control.options(),
+        law_params=[cfg.control.law_params(s) for s in strategies], load_grid=grid,
+        hold_at_rest=VEHICLE_HOLD_AT_REST)
+    cases = []
+    for s in strategies:  # each run reduced and dropped in turn
+        cases.append(_vehicle_case(cfg, pattern, s, trip, results.pop(0)))
+    return cases
+
+
+def _vehicle_inputs(cfg: RouteConfig, trajectory: pd.DataFrame):
+    """(train parameters, left and right road, trajectory, load grid) of a route's run."""
+    from models import train
+
     params = cfg.vehicle.train_params()
     left, right = route_road(cfg, track_m=params.track_m)
     # the kernel evaluates the trajectory at each step from SUMO's samples, sums the loads over
@@ -695,11 +729,12 @@ def run_vehicle(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
     grid = train.LoadGrid(length_m=cfg.length_m, cell_m=cfg.damage.resolution_m,
                           segments=tuple((s.chainage_start_m, s.chainage_end_m)
                                          for s in cfg.segments))
-    res = train.simulate(params, strategy, left, right, traj, VEHICLE_DT_S,
-                         output_every=OUTPUT_EVERY, controller=cfg.control.options(),
-                         law_params=cfg.control.law_params(strategy), load_grid=grid,
-                         series=False, integrator=VEHICLE_INTEGRATOR,
-                         hold_at_rest=VEHICLE_HOLD_AT_REST)
+    return params, left, right, traj, grid
+
+
+def _vehicle_case(cfg: RouteConfig, pattern: str, strategy: str, trip: int,
+                  res) -> dict[str, pd.DataFrame]:
+    """A run's dataset rows and path loads (:func:`run_vehicle`) from its TrainResult."""
     fs = 1.0 / (VEHICLE_DT_S * OUTPUT_EVERY)
     ls = res.load_sums
     wl = segment_wheel_loads_from_sums(ls.segment_distance_m, ls.segment_force2_distance_n2_m,

@@ -557,12 +557,13 @@ def test_new_strategy_runs_only_its_own_simulations(process_run, route, tmp_path
 
 def test_killed_vehicle_worker_costs_a_retry_not_the_run(process_run, route, tmp_path,
                                                          prefect_server, monkeypatch):
-    """A vehicle worker SIGKILLed half a second into its task (as the OOM killer would): the
+    """A vehicle worker SIGKILLed half a second into its task (as the OOM killer would; the
+    route's runs are simulated by the simulate-lanes tasks): the
     process pool starts afresh, the lost tasks run again, the data equal the undisturbed run's."""
     from flows import assess_flow
 
     marker = tmp_path / "killed"
-    monkeypatch.setenv(assess_flow.KILL_WORKER_ONCE, f"simulate-vehicle:{marker}")
+    monkeypatch.setenv(assess_flow.KILL_WORKER_ONCE, f"simulate-lanes:{marker}")
     run_k = assess_flow.run(route, tmp_path, strategies=STRATS, seeds=1, runner="process",
                             run_id="killed-run", report=False, use_cache=False)
     assert marker.exists()  # a worker was killed
