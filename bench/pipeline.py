@@ -57,10 +57,12 @@ def timed_run(route, strategies, workers):
                               plan.traffic_jobs))
         stages["traffic (SUMO trips)"] = time.perf_counter() - t
         t = time.perf_counter()
-        cases_in = [(j["pattern"], s, j["trip"], tr) for j, tr in zip(plan.traffic_jobs, trajs)
-                    for s in plan.strategies]
-        cases = list(pool.map(functools.partial(assess.run_vehicle, plan.config),
-                              *zip(*cases_in)))
+        # a trip's strategies together, as the flow runs them (pipeline.assess.run_vehicles)
+        cases = [c for trip_cases in pool.map(
+            functools.partial(assess.run_vehicles, plan.config),
+            [j["pattern"] for j in plan.traffic_jobs],
+            [list(plan.strategies)] * len(trajs), [j["trip"] for j in plan.traffic_jobs], trajs)
+            for c in trip_cases]
         stages["vehicle (train simulations)"] = time.perf_counter() - t
         t = time.perf_counter()
         dmg = assess.damage_all(plan, cases, lambda *a: pool.submit(assess.damage_part, *a),
@@ -82,7 +84,7 @@ def timed_run(route, strategies, workers):
 
         build_report(out, plan.route, "bench")
         stages["PDF report"] = time.perf_counter() - t
-    return stages, len(plan.traffic_jobs), len(cases_in)
+    return stages, len(plan.traffic_jobs), len(cases)
 
 
 def main(argv=None):

@@ -226,11 +226,12 @@ def _timed_traffic(sumo, job):
     return time.perf_counter() - t, out
 
 
-def _timed_vehicle(cfg, pattern, strategy, trip, trajectory):
+def _timed_vehicles(cfg, pattern, strategies, trip, trajectory):
+    """A trip's runs, its strategies together (as the flow runs them); the time per run."""
     t = time.perf_counter()
-    out = assess.run_vehicle(cfg, pattern, strategy, trip, trajectory)
+    out = assess.run_vehicles(cfg, pattern, strategies, trip, trajectory)
     memory.trim()
-    return time.perf_counter() - t, out
+    return (time.perf_counter() - t) / len(strategies), out
 
 
 def _timed_damage(kind, plan, strategy, cases):
@@ -275,12 +276,12 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
                      + ", ".join(f"{v:g} veh/h {s:.0f} s" for v, s in traffic_jobs) + ")")
             t = time.perf_counter()
             mem.stage = "vehicle"
-            cases_in = [(j["pattern"], s, j["trip"], tr)
-                        for j, tr in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
-            got = list(pool.map(functools.partial(_timed_vehicle, plan.config),
-                                *zip(*cases_in)))
-            cases = [c for _, c in got]
-            vehicle_jobs = [s for s, _ in got]
+            got = list(pool.map(functools.partial(_timed_vehicles, plan.config),
+                                [j["pattern"] for j in plan.traffic_jobs],
+                                [list(plan.strategies)] * len(trajs),
+                                [j["trip"] for j in plan.traffic_jobs], trajs))
+            cases = [c for _, cs in got for c in cs]
+            vehicle_jobs = [s for s, cs in got for _ in cs]
             del got  # the cases alone hold the runs (freed after assembling)
             sample = cases[:: max(1, len(cases) // 4)][:4]
             case_b = sum(len(pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL))
@@ -339,7 +340,7 @@ def timed_run(route, strategies, seeds: int, workers: int, progress=print) -> di
                      f"report {stages['report']:.1f} s")
     traj_s = [float(tr["time_s"].iloc[-1]) for tr in trajs]
     return dict(stages=stages, wall_s=wall, patterns=len(plan.patterns),
-                trips=len(plan.traffic_jobs), runs=len(cases_in),
+                trips=len(plan.traffic_jobs), runs=len(vehicle_jobs),
                 strategies=len(plan.strategies), seeds=seeds,
                 route_length_m=float(plan.config.length_m),
                 trip_s_mean=sum(traj_s) / len(traj_s), peak_rss_b=mem.peak_rss,

@@ -23,7 +23,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from models import control, road, train  # noqa: E402
+from models import batch, control, road, train  # noqa: E402
 
 _COLD = """
 import time
@@ -34,17 +34,23 @@ left, right = road.two_tracks(200.0, 0.05, "B", seed=1)
 t1 = time.perf_counter()
 train.simulate(params, control.PROPOSED, left, right,
                train.constant_speed(10.0, 1.0, 1e-3, start_chainage_m=35.0), 1e-3)
-print(time.perf_counter() - t1)
+t2 = time.perf_counter()
+train.simulate_lanes(params, [control.PROPOSED] * 8, left, right,
+                     train.constant_speed(10.0, 1.0, 1e-3, start_chainage_m=35.0), 1e-3)
+print(t2 - t1, time.perf_counter() - t2)
 """
 
 
-def cold_compile_seconds() -> float:
-    """First-call time in a fresh interpreter with an empty numba cache [s]."""
+def cold_compile_seconds() -> tuple[float, float]:
+    """First-call times in a fresh interpreter with an empty numba cache [s]: the train
+    kernel's (:func:`models.train.simulate`), then the lanes kernel's
+    (:func:`models.train.simulate_lanes`)."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache, NUMBA_NUM_THREADS="1")
         out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
                              text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    one, lanes = out.stdout.strip().splitlines()[-1].split()
+    return float(one), float(lanes)
 
 
 def main(argv=None):
@@ -61,7 +67,9 @@ def main(argv=None):
     traj = train.constant_speed(speed, args.seconds, dt, start_chainage_m=35.0)
     n = traj.t.size
     if not args.no_cold:
-        print(f"first call, empty numba cache (compile): {cold_compile_seconds():.2f} s")
+        one, lanes = cold_compile_seconds()
+        print(f"first call, empty numba cache (compile): {one:.2f} s; the lanes kernel's "
+              f"(models.train.simulate_lanes, once more): {lanes:.2f} s")
     t0 = time.perf_counter()
     train.simulate(params, "passive", left, right,
                    train.constant_speed(speed, 0.01, dt, start_chainage_m=35.0), dt)
@@ -112,6 +120,28 @@ def main(argv=None):
         print(f"{control.PROPOSED}, output every 5 steps, {label:38s}: "
               f"{args.seconds / el:5.0f} x real time, result {_result_bytes(r) / 1e6:7.1f} MB")
     print(f"  ({args.seconds:g} s at 1 kHz; the route's cells: {grid.n_cells} x 12 wheels)")
+    # the route's runs of a trip in the lanes of one kernel (models.batch): every strategy
+    # of a trip together, against the same runs one after another (pipeline.assess's
+    # run_vehicles and run_vehicle), and the proposed law in all eight lanes
+    route = {"output_every": 5, "load_grid": grid, "hold_at_rest": True}
+    print(f"the route's configuration (AB2, in-loop sums, floor only), runs in the lanes of one "
+          f"kernel ({batch.LANES} lanes), x real time per run:")
+    for label, group in ((f"{control.PROPOSED} x {batch.LANES}", [control.PROPOSED] * batch.LANES),
+                         (f"the {len(control.STRATEGIES)} strategies", list(control.STRATEGIES))):
+        alone = lanes = np.inf
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            for s in group:
+                train.simulate(params, s, left, right, traj, dt, series=False, integrator="ab2",
+                               **route)
+            t1 = time.perf_counter()
+            train.simulate_lanes(params, group, left, right, traj, dt, **route)
+            t2 = time.perf_counter()
+            alone, lanes = min(alone, t1 - t0), min(lanes, t2 - t1)
+        k = len(group)
+        print(f"  {label:28s}: one at a time {k * args.seconds / alone:5.0f} x "
+              f"({alone / k / (n - 1) * 1e9:4.0f} ns/step), in lanes {k * args.seconds / lanes:5.0f} x "
+              f"({lanes / k / (n - 1) * 1e9:4.0f} ns/step): {alone / lanes:4.2f} times faster")
     # a trip with stops, as a route's: the route's settings with and without the hold at rest
     # at least two stop-to-stop cycles, so that the trip stands at its stops whatever --seconds
     trip_s = max(args.seconds, 2.0 * stop_cycle_s())
