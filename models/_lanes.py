@@ -184,6 +184,26 @@ def vlin2(typingctx, out, oo, a, x, ox, b, y, oy):
     return sig, codegen
 
 
+def _pair_force(context, builder, t, args, damping):
+    """The codegen of a force element between points ``ia`` (``args[3]``) and ``ib``
+    (``args[4]``) of rows ``fp``, ``pz``, ``pv`` (``args[0:3]``), stiffness ``args[5]``:
+    ``f = k (pz[ia] - pz[ib]) + damping (pv[ia] - pv[ib])``, ``fp[ia] -= f``, ``fp[ib] += f``
+    (in that order); ``damping`` a vector."""
+    o_a = _i64(context, builder, t[3], args[3])
+    o_b = _i64(context, builder, t[4], args[4])
+    dz = builder.fsub(_load(context, builder, t[1], args[1], o_a),
+                      _load(context, builder, t[1], args[1], o_b))
+    dv = builder.fsub(_load(context, builder, t[2], args[2], o_a),
+                      _load(context, builder, t[2], args[2], o_b))
+    f = builder.fadd(builder.fmul(_splat(builder, _f64(context, builder, t[5], args[5])), dz),
+                     builder.fmul(damping, dv))
+    _store(context, builder, t[0], args[0], o_a,
+           builder.fsub(_load(context, builder, t[0], args[0], o_a), f))
+    _store(context, builder, t[0], args[0], o_b,
+           builder.fadd(_load(context, builder, t[0], args[0], o_b), f))
+    return context.get_dummy_value()
+
+
 @intrinsic
 def vpair(typingctx, fp, pz, pv, ia, ib, k, cv, oc, c):
     """A force element between points ``ia`` and ``ib`` (offsets), every lane:
@@ -194,22 +214,10 @@ def vpair(typingctx, fp, pz, pv, ia, ib, k, cv, oc, c):
 
     def codegen(context, builder, signature, args):
         t = signature.args
-        o_a = _i64(context, builder, t[3], args[3])
-        o_b = _i64(context, builder, t[4], args[4])
-        dz = builder.fsub(_load(context, builder, t[1], args[1], o_a),
-                          _load(context, builder, t[1], args[1], o_b))
-        dv = builder.fsub(_load(context, builder, t[2], args[2], o_a),
-                          _load(context, builder, t[2], args[2], o_b))
         cc = builder.fadd(_load(context, builder, t[6], args[6],
                                 _i64(context, builder, t[7], args[7])),
                           _splat(builder, _f64(context, builder, t[8], args[8])))
-        f = builder.fadd(builder.fmul(_splat(builder, _f64(context, builder, t[5], args[5])), dz),
-                         builder.fmul(cc, dv))
-        _store(context, builder, t[0], args[0], o_a,
-               builder.fsub(_load(context, builder, t[0], args[0], o_a), f))
-        _store(context, builder, t[0], args[0], o_b,
-               builder.fadd(_load(context, builder, t[0], args[0], o_b), f))
-        return context.get_dummy_value()
+        return _pair_force(context, builder, t, args, cc)
 
     return sig, codegen
 
@@ -222,19 +230,8 @@ def vspring(typingctx, fp, pz, pv, ia, ib, k, c):
 
     def codegen(context, builder, signature, args):
         t = signature.args
-        o_a = _i64(context, builder, t[3], args[3])
-        o_b = _i64(context, builder, t[4], args[4])
-        dz = builder.fsub(_load(context, builder, t[1], args[1], o_a),
-                          _load(context, builder, t[1], args[1], o_b))
-        dv = builder.fsub(_load(context, builder, t[2], args[2], o_a),
-                          _load(context, builder, t[2], args[2], o_b))
-        f = builder.fadd(builder.fmul(_splat(builder, _f64(context, builder, t[5], args[5])), dz),
-                         builder.fmul(_splat(builder, _f64(context, builder, t[6], args[6])), dv))
-        _store(context, builder, t[0], args[0], o_a,
-               builder.fsub(_load(context, builder, t[0], args[0], o_a), f))
-        _store(context, builder, t[0], args[0], o_b,
-               builder.fadd(_load(context, builder, t[0], args[0], o_b), f))
-        return context.get_dummy_value()
+        return _pair_force(context, builder, t, args,
+                           _splat(builder, _f64(context, builder, t[6], args[6])))
 
     return sig, codegen
 

@@ -62,6 +62,8 @@ from models.multibody import (
     _fill_steps,
     _road_at,
     _unsigned,
+    damper_responses,
+    signal_accelerations,
 )
 
 LANE_ARRAYS = ("dm_cp", "dm_cmin", "dm_cmax", "dm_b1", "dm_b2")
@@ -160,21 +162,7 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
     save_pz = np.zeros(npt * L)
     save_pv = np.zeros(npt * L)
     save_kv = np.zeros(n * L)
-    dm_resp = np.zeros((nd, n))
-    unit = np.zeros(n)
-    for d in range(nd):
-        for j in range(n):
-            unit[j] = 0.0
-        for k in range(3):
-            unit[pt_idx[dm_up[d], k]] += pt_coef[dm_up[d], k]
-            unit[pt_idx[dm_lo[d], k]] -= pt_coef[dm_lo[d], k]
-        for j in range(n):
-            dm_resp[d, j] = unit[j] * inv_mass[j]
-        for a_ in range(nc):
-            s_ = 0.0
-            for b_ in range(nc):
-                s_ += p_c[a_, b_] * unit[coupled[b_]]
-            dm_resp[d, coupled[a_]] = s_
+    dm_resp = damper_responses(pt_idx, pt_coef, dm_up, dm_lo, inv_mass, p_c, coupled)
     # its nonzero entries (a damper moves its two bodies and the coupled coordinates)
     rs_ptr = np.zeros(nd + 1, dtype=np.int64)
     for d in range(nd):
@@ -390,24 +378,13 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
                 if any_acc:
                     # what the accelerometers read now, at every force element's point, for
                     # every lane at once (the damping in force until now)
+                    # (integrate's three-term sum over the point's row, bounce-only points too)
                     for p in range(nmf):
-                        o0 = pt_idx[p, 0] * L
-                        o1 = pt_idx[p, 1] * L
-                        o2 = pt_idx[p, 2] * L
-                        c0 = pt_coef[p, 0]
-                        c1 = pt_coef[p, 1]
-                        c2 = pt_coef[p, 2]
-                        op = p * L
-                        for b in range(L):
-                            pa[op + b] = ((0.0 + c0 * kv[o0 + b]) + c1 * kv[o1 + b]) \
-                                + c2 * kv[o2 + b]
+                        vdot3(pa, p * L, kv, pt_idx[p, 0] * L, pt_idx[p, 1] * L,
+                              pt_idx[p, 2] * L, pt_coef[p, 0], pt_coef[p, 1], pt_coef[p, 2])
                     for p in range(nmu, nmu + nsf):
-                        # a bounce-only body's point: 0.0 + 1.0 a + 0.0 a + 0.0 a, as the
-                        # three-term sum of integrate gives it
-                        o0 = pt_idx[p, 0] * L
-                        op = p * L
-                        for b in range(L):
-                            pa[op + b] = ((0.0 + 1.0 * kv[o0 + b]) + 0.0 * kv[b]) + 0.0 * kv[b]
+                        vdot3(pa, p * L, kv, pt_idx[p, 0] * L, pt_idx[p, 1] * L,
+                              pt_idx[p, 2] * L, pt_coef[p, 0], pt_coef[p, 1], pt_coef[p, 2])
                     for b in range(L):
                         if sampled[b] and needs_acc[b]:
                             for d in range(nd):
@@ -538,19 +515,8 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
                         live[b] = 1.0
                         d2s = s1 - 2.0 * s0 + sprev[b]
                         if d2s != 0.0:
-                            for j in range(n):
-                                du1[j] = 0.0
-                            for j in range(nld):
-                                du1[ld_idx[j]] += ld_gain[j] * d2s
-                            for a_ in range(nc):
-                                s_ = 0.0
-                                for b_ in range(nc):
-                                    s_ += p_c[a_, b_] * du1[coupled[b_]]
-                                du_c[a_] = s_
-                            for j in range(n):
-                                du1[j] *= inv_mass[j]
-                            for a_ in range(nc):
-                                du1[coupled[a_]] = du_c[a_]
+                            signal_accelerations(d2s, ld_idx, ld_gain, inv_mass, p_c, coupled,
+                                                 du1, du_c)
                             for j in range(n):
                                 du[j * L + b] = du1[j]
                         sprev[b] = s0

@@ -771,6 +771,57 @@ def _linear(x, x0, x1, f0, f1, slope):
     return val
 
 
+
+@numba.njit(cache=True)
+def damper_responses(pt_idx, pt_coef, dm_up, dm_lo, inv_mass, p_c, coupled):
+    """Each damper's response (dampers x coordinates): the accelerations of all coordinates
+    from a unit force pair of the damper (+1 N on its upper point, -1 N on its lower one), the
+    constraint forces included (the constraints' right-hand side depends on the state only,
+    not on forces). A change ``dc`` of a damper's damping at point velocities ``v`` changes
+    the accelerations by ``-dc (v_up - v_lo)`` times its row."""
+    nd = dm_up.shape[0]
+    n = inv_mass.shape[0]
+    nc = coupled.shape[0]
+    dm_resp = np.zeros((nd, n))
+    unit = np.zeros(n)
+    for d in range(nd):
+        for j in range(n):
+            unit[j] = 0.0
+        for k in range(3):
+            unit[pt_idx[dm_up[d], k]] += pt_coef[dm_up[d], k]
+            unit[pt_idx[dm_lo[d], k]] -= pt_coef[dm_lo[d], k]
+        for j in range(n):
+            dm_resp[d, j] = unit[j] * inv_mass[j]
+        for a_ in range(nc):
+            sa = 0.0
+            for b_ in range(nc):
+                sa += p_c[a_, b_] * unit[coupled[b_]]
+            dm_resp[d, coupled[a_]] = sa
+    return dm_resp
+
+
+@numba.njit(cache=True, inline="always")  # once a step: no call with eight arrays
+def signal_accelerations(d2s, ld_idx, ld_gain, inv_mass, p_c, coupled, du, du_c):
+    """The accelerations of all coordinates from a load signal ``d2s`` (its second difference
+    in Adams-Bashforth 2's trapezoid term) into ``du`` (``du_c``: work array of the coupled
+    coordinates); all 0 when ``d2s`` is 0."""
+    n = du.shape[0]
+    nc = coupled.shape[0]
+    for j in range(n):
+        du[j] = 0.0
+    if d2s != 0.0:
+        for j in range(ld_idx.shape[0]):
+            du[ld_idx[j]] += ld_gain[j] * d2s
+        for a_ in range(nc):
+            sa = 0.0
+            for b_ in range(nc):
+                sa += p_c[a_, b_] * du[coupled[b_]]
+            du_c[a_] = sa
+        for j in range(n):
+            du[j] *= inv_mass[j]
+        for a_ in range(nc):
+            du[coupled[a_]] = du_c[a_]
+
 @numba.njit(cache=True)
 def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt_idx, pt_coef,
               sp_up, sp_lo, sp_k, sp_c, dm_up, dm_lo, dm_k, dm_c0, dm_cp, dm_cmin, dm_cmax, dm_b1, dm_b2, ty_pt, ty_k, ty_w, ty_track,
@@ -881,24 +932,7 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     sprev = 0.0             # the load signal at the previous step
     du = np.zeros(n)        # the accelerations of the load signal's second difference
     du_c = np.zeros(nc)     # (its coupled coordinates' part)
-    # each damper's response: the accelerations of all coordinates from a unit force pair of
-    # the damper (+1 N on its upper point, -1 N on its lower one), the constraint forces
-    # included (the constraints' right-hand side depends on the state only, not on forces)
-    dm_resp = np.zeros((nd, n))
-    unit = np.zeros(n)
-    for d in range(nd):
-        for j in range(n):
-            unit[j] = 0.0
-        for k in range(3):
-            unit[pt_idx[dm_up[d], k]] += pt_coef[dm_up[d], k]
-            unit[pt_idx[dm_lo[d], k]] -= pt_coef[dm_lo[d], k]
-        for j in range(n):
-            dm_resp[d, j] = unit[j] * inv_mass[j]
-        for a_ in range(nc):
-            sa = 0.0
-            for b_ in range(nc):
-                sa += p_c[a_, b_] * unit[coupled[b_]]
-            dm_resp[d, coupled[a_]] = sa
+    dm_resp = damper_responses(pt_idx, pt_coef, dm_up, dm_lo, inv_mass, p_c, coupled)
     a_meas_up = np.zeros(nd)
     a_meas_lo = np.zeros(nd)
     c_cmd = np.zeros(nd)
@@ -1222,21 +1256,8 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
                     # of extrapolated: AB2's velocity step plus dt/2 times the accelerations of
                     # its second difference, so that a jump of the signal at a step's start (a
                     # drive-off) is not carried into the step
-                    for j in range(n):
-                        du[j] = 0.0
-                    d2s = s1 - 2.0 * s0 + sprev
-                    if d2s != 0.0:
-                        for j in range(nld):
-                            du[ld_idx[j]] += ld_gain[j] * d2s
-                        for a_ in range(nc):
-                            sa = 0.0
-                            for b_ in range(nc):
-                                sa += p_c[a_, b_] * du[coupled[b_]]
-                            du_c[a_] = sa
-                        for j in range(n):
-                            du[j] *= inv_mass[j]
-                        for a_ in range(nc):
-                            du[coupled[a_]] = du_c[a_]
+                    signal_accelerations(s1 - 2.0 * s0 + sprev, ld_idx, ld_gain, inv_mass,
+                                         p_c, coupled, du, du_c)
                     for j in range(n):
                         v0 = vb[0, j]
                         a0 = kv[1, j]

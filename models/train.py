@@ -1028,7 +1028,6 @@ def simulate_lanes(params: TrainParams, strategies, road_left, road_right, traje
     dt, output_every, trajectory, knots = _checked_run(trajectory, dt, output_every, load_grid)
     ctrl = controller_options(options)
     tracks, x0, dx, nn = _tracks(road_left, road_right)
-    runs = [_law_system(params, lp, ctrl, wheel_delays) for lp in lps]
     grid = load_grid
     given = knots is None
     # whole groups of LANES runs; a remainder too small to fill a group's cost runs alone
@@ -1042,7 +1041,8 @@ def simulate_lanes(params: TrainParams, strategies, road_left, road_right, traje
              for k in range(n_lanes, len(codes))]
     if not n_lanes:
         return alone
-    codes, runs = codes[:n_lanes], runs[:n_lanes]
+    codes = codes[:n_lanes]
+    runs = [_law_system(params, lp, ctrl, wheel_delays) for lp in lps[:n_lanes]]
     outs = batch.run_lanes(
         [r[3] for r in runs], codes, tracks, x0, dx, nn,
         trajectory.chainage if given else None, trajectory.accel if given else None, dt,
