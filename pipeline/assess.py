@@ -783,7 +783,7 @@ def _front(df: pd.DataFrame, tag: dict) -> pd.DataFrame:
 
 def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
                  gather: Callable[[list, list], tuple[list, list]] | None = None, *,
-                 bundled: bool = False) -> tuple[list, list]:
+                 bundled: bool = False, per_trip: bool = False) -> tuple[list, list]:
     """The fan-out of a run, written once: every SUMO trip, then every (trip, strategy).
 
     Parameters
@@ -808,12 +808,29 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
         call per pattern over its sample trips, one vehicle call per day type and strategy over
         all of the day type's trips, instead of one per trip. A new strategy still runs only
         its own calls.
+    per_trip : bool
+        Without ``bundled``: one vehicle call per sample trip for all of the plan's
+        strategies, ``vehicle_call(pattern, strategies, trip, trajectory or its future) ->
+        cases`` (a list in the order of ``strategies``, or a future of it; e.g.
+        :func:`run_vehicles`, the strategies in the lanes of one kernel); ``gather`` gets
+        those lists.
 
     Returns
     -------
     (trajectories, cases) in the order of ``plan.traffic_jobs`` x ``plan.strategies``, either
     way.
     """
+    if not bundled and per_trip:
+        trajs = [traffic_call(job) for job in plan.traffic_jobs]
+        cases = [vehicle_call(job["pattern"], tuple(plan.strategies), job["trip"], t)
+                 for job, t in zip(plan.traffic_jobs, trajs)]
+        trajs, cases = gather(trajs, cases) if gather is not None else (trajs, cases)
+        ns = len(plan.strategies)
+        for trip_cases in cases:
+            if len(trip_cases) != ns:
+                raise RuntimeError(f"a vehicle call for {ns} strategies returned "
+                                   f"{len(trip_cases)} cases")
+        return trajs, [case for trip_cases in cases for case in trip_cases]
     if not bundled:
         trajs = [traffic_call(job) for job in plan.traffic_jobs]
         cases = [vehicle_call(job["pattern"], s, job["trip"], t)
@@ -994,8 +1011,9 @@ def assess(route_dir, out_dir, strategies: Sequence[str] = STRATEGIES,
     """Assess a route end to end without Prefect; returns (run_id, plan).
 
     ``executor`` (a :class:`concurrent.futures.Executor`, optional) runs the simulations;
-    without one they run here, one after the other. A failure records a ``failed`` runs row
-    and re-raises; no dataset partition is written.
+    without one they run here, one after the other: each SUMO trip, then each trip's
+    strategies together (:func:`run_vehicles`, the flow's ``simulate-lanes``). A failure
+    records a ``failed`` runs row and re-raises; no dataset partition is written.
     """
     import datetime as _dt
     import functools
@@ -1019,11 +1037,12 @@ def assess(route_dir, out_dir, strategies: Sequence[str] = STRATEGIES,
     with RunRecorder(out_dir, route_dir, run_id, started) as rec:
         plan = rec.plan = prepare(route_dir, strategies, years, seeds)
         run_t = functools.partial(run_traffic, plan.config.sumo, cache_dir=cache_dir)
-        run_v = functools.partial(run_vehicle, plan.config)
+        # a trip's strategies together, in the lanes of one kernel (run_vehicles)
+        run_v = functools.partial(run_vehicles, plan.config)
         trajs, cases = simulate_all(
             plan, lambda job: call(run_t, job),
-            lambda p, s, k, t: call(run_v, p, s, k, value(t)),
-            lambda ts, cs: ([value(t) for t in ts], [value(c) for c in cs]))
+            lambda p, ss, k, t: call(run_v, p, ss, k, value(t)),
+            lambda ts, cs: ([value(t) for t in ts], [value(c) for c in cs]), per_trip=True)
         dmg = damage_all(plan, cases, lambda *a: call(damage_part, *a),
                          lambda xs: [value(x) for x in xs], release=True)
         frames = finish(plan, trajs, cases, dmg)

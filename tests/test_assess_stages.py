@@ -228,6 +228,19 @@ def test_simulate_all_bundled_gives_the_per_trip_order():
     weekend = (("b", 0), ("b", 1), ("b", 2))
     assert calls == [("weekday", "s1", weekday), ("weekday", "s2", weekday),
                      ("weekend", "s1", weekend), ("weekend", "s2", weekend)]
+    # one call per trip for all strategies (the plain runner's lanes): the same order
+    trip_calls = []
+
+    def trip(p, ss, k, t):
+        trip_calls.append((p, ss, k))
+        return [(p, s, k, t) for s in ss]
+
+    trajs, per_trip_lanes = assess.simulate_all(plan, traffic, trip, per_trip=True)
+    assert per_trip_lanes == per_trip
+    assert trip_calls == [(j["pattern"], ("s1", "s2"), j["trip"]) for j in jobs]
+    with pytest.raises(RuntimeError, match="for 2 strategies returned 1"):
+        assess.simulate_all(plan, traffic, lambda p, ss, k, t: [(p, ss[0], k, t)],
+                            per_trip=True)
 
 
 def _spectra_reference(sp: pd.DataFrame) -> pd.DataFrame:
