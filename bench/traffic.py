@@ -1,7 +1,8 @@
 """SUMO's cost per trip on a generated long route, per background demand (issue 15).
 
 Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
-[--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows] [--no-state]``.
+[--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows] [--no-state]
+[--car-action-step-s 1]``.
 
 Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
 corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
@@ -13,7 +14,8 @@ signals let in), and the trip's traffic state at the signals ahead of the train
 (:func:`pipeline.traffic.traffic_state`, the ``traffic`` dataset's columns): the ends of green
 observed (``greens``), the share of them that left cars queueing (``failed``), the cars left per
 approach lane (``left``) and whether that flags the trip ``saturated``; ``--no-state``: without
-recording it (what recording costs). The trip's cost grows with the vehicles SUMO moves: with the demand and,
+recording it (what recording costs); ``--car-action-step-s 1``: the background cars decide
+once a second instead of every step (SUMO's ``actionStepLength``). The trip's cost grows with the vehicles SUMO moves: with the demand and,
 once the corridor saturates, with its queues.
 
 ``--section-km L``: the trip in sections of about L km (``[sumo] section_m``), each a SUMO
@@ -95,7 +97,15 @@ def main(argv=None) -> int:
                     help="do not record the traffic state (its cost: against a run without)")
     ap.add_argument("--count-from", type=float, default=1200.0,
                     help="--flows counts from this simulation time [s]")
+    ap.add_argument("--car-action-step-s", type=float, default=0.0,
+                    help="the background cars' actionStepLength [s] (SUMO: how often a "
+                         "driver decides; 0: every step, as the pipeline runs): what a "
+                         "coarser decision interval saves and what it changes")
     args = ap.parse_args(argv)
+    if args.car_action_step_s > 0:
+        from pipeline import demand
+
+        demand.CAR_VTYPE["actionStepLength"] = f"{args.car_action_step_s:g}"
     import pipeline.sumo_trip as sumo_trip
     import pipeline.traffic as traffic
     from pipeline.sumo_network import build_network, geometry_on
