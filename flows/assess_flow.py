@@ -173,14 +173,14 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
     (``bench/prefect_overhead.py``) and a demo vehicle run one or two seconds. A new strategy
     still runs only its own tasks; a changed pavement, none.
 
-    ``precomputed``: the results of :func:`simulate_lanes` for the day type's patterns, which
-    simulated this strategy with others (then ``trajectories`` may be empty; not part of the
+    ``precomputed``: the results of :func:`simulate_lanes` for the day type's sample trips,
+    which simulated this strategy with others (then ``trajectories`` may be empty; not part of the
     cache key: the runs are the same, to the bit).
     """
     _fault_injection("simulate-vehicle")
     if precomputed is not None:
         # the runs were simulated with the day type's other strategies (simulate_lanes, one
-        # task per pattern, in the order of jobs); their path loads are stored under this
+        # task per sample trip, in the order of jobs); their path loads are stored under this
         # task's cache key already
         cases = [c for part in precomputed for c in part[strategy]]
         if len(cases) != len(jobs):
@@ -205,7 +205,7 @@ def simulate_vehicle(config: RouteConfig, input_hashes: dict, day_type: str, str
       task_run_name="lanes {day_type} {pattern} trip {trip} ({n_strategies} strategies)",
       cache_policy=NO_CACHE, **TRIM)
 def simulate_lanes(config: RouteConfig, day_type: str, pattern: str, trip: int,
-                   n_strategies: int, strategies: list, job: dict, index: int, keys: list,
+                   n_strategies: int, strategies: list, index: int, keys: list,
                    trajectories: list, position: int) -> dict:
     """Several strategies' runs over one sample trip at once
     (:func:`pipeline.assess.run_vehicles`, the lanes of one kernel): ``{strategy: [case]}``.
@@ -426,11 +426,11 @@ def assess_route(route_dir: str, out_dir: str = "out",
                                    precomputed)
             return task.submit(plan.config, v_hashes, day, s, len(jobs), jobs, tfs)
 
-        lanes: dict = {}  # day type -> (strategies simulated together, a future per pattern)
+        lanes: dict = {}  # day type -> (strategies simulated together, a future per trip)
 
         def lanes_call(day, jobs, tfs):
             # the day type's strategies whose runs are not cached, together (if they are
-            # enough to fill the kernel's lanes), one task per pattern
+            # two or more), one task per sample trip
             if day not in lanes:
                 keys = {s: vehicle_key(None, {"input_hashes": v_hashes, "strategy": s,
                                               "jobs": jobs}) for s in plan.strategies}
@@ -443,7 +443,7 @@ def assess_route(route_dir: str, out_dir: str = "out",
                         k = seen[job["pattern"]] = seen.get(job["pattern"], -1) + 1
                         futures.append(simulate_lanes.submit(
                             plan.config, day, job["pattern"], job["trip"], len(todo), todo,
-                            job, i, [keys[s] for s in todo], by_pattern[job["pattern"]], k))
+                            i, [keys[s] for s in todo], by_pattern[job["pattern"]], k))
                 else:
                     todo = []
                 lanes[day] = (todo, futures)

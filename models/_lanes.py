@@ -343,23 +343,5 @@ def vdf(typingctx, out, c1, o1, c0, o0, pv, ia, ib, live):
     return sig, codegen
 
 
-@intrinsic
-def vsubmul(typingctx, y, oy, x, ox, c):
-    """``y[oy:+L] = y[oy:+L] - x[ox:+L] c``."""
-    sig = types.void(y, oy, x, ox, c)
-
-    def codegen(context, builder, signature, args):
-        t = signature.args
-        o_y = _i64(context, builder, t[1], args[1])
-        v = builder.fmul(_load(context, builder, t[2], args[2],
-                               _i64(context, builder, t[3], args[3])),
-                         _splat(builder, _f64(context, builder, t[4], args[4])))
-        _store(context, builder, t[0], args[0], o_y,
-               builder.fsub(_load(context, builder, t[0], args[0], o_y), v))
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
 __all__ = ["LANES", "vab2", "vadd", "vadds", "vaxpy", "vcopy", "vdot3", "vfill", "vlin2",
-           "vdf", "vpair", "vscale", "vsel", "vspring", "vsubmul", "vtyre"]
+           "vdf", "vpair", "vscale", "vsel", "vspring", "vtyre"]

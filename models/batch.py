@@ -50,7 +50,6 @@ from models._lanes import (
     vscale,
     vsel,
     vspring,
-    vsubmul,
     vtyre,
 )
 from models.control import PASSIVE_CODE, damping_law, damping_laws, reads_acceleration
@@ -60,6 +59,7 @@ from models.multibody import (
     Compiled,
     Knots,
     _fill_steps,
+    _refill_steps,
     _road_at,
     _unsigned,
     damper_responses,
@@ -81,6 +81,21 @@ MIN_GROUP = 5
 """The fewest runs worth a group of :data:`LANES` (the rest padded): a group costs about as
 much as 4.5 runs one at a time (``bench/train.py``), so :func:`models.train.simulate_lanes`
 runs a smaller remainder one at a time."""
+
+
+@numba.njit(cache=True, inline="always")
+def _copy_held(held, npt, n, pz, pv, kv, to_pz, to_pv, to_kv):
+    """Copy the held lanes' point states (``pz``, ``pv``: npt rows) and slopes (``kv``: n
+    rows) into ``to_pz``, ``to_pv``, ``to_kv``: saved before a right-hand side evaluated
+    in every lane, restored after it, so a held lane keeps its last evaluation's outputs."""
+    L = np.uint64(LANES)
+    for b in range(L):
+        if held[b]:
+            for p in range(npt):
+                to_pz[p * L + b] = pz[p * L + b]
+                to_pv[p * L + b] = pv[p * L + b]
+            for j in range(n):
+                to_kv[j * L + b] = kv[j * L + b]
 
 
 @numba.njit(cache=True)
@@ -234,17 +249,9 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
     n_held = 0
     for i in range(n_steps):
         if i + every + 1 - base >= filled and base + filled < n_steps:
-            keep = base + filled - i
-            for k in range(keep):
-                bx[k] = bx[i - base + k]
-                ba[k] = ba[i - base + k]
-                bv[k] = bv[i - base + k]
-            j0 = base + filled
-            j1 = min(i + blen, n_steps)
-            _fill_steps(j0, j1, keep, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c,
-                        kn_v, kn_a, kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
-            base = i
-            filled = j1 - i
+            base, filled = _refill_steps(i, base, filled, blen, n_steps, knots, chainage,
+                                         signal, speed, dt, kn_t0, kn_x, kn_c, kn_v, kn_a,
+                                         kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
         ci = i - base
         cn = ci + 1
         s0 = ba[ci]
@@ -273,11 +280,11 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
                     ib = dm_lo[d] * L
                     vdf(dfr, cb, (nd + d) * L, cb, d * L, pv, ia, ib, live)
                     for k in range(rs_ptr[d], rs_ptr[d + 1]):
-                        vsubmul(kv, (n + rs_j[k]) * L, dfr, 0, rs_v[k])
+                        vaxpy(kv, (n + rs_j[k]) * L, -rs_v[k], dfr, 0)
                     if i > 0:
                         vdf(dfr, cb, (nd + d) * L, cprev, d * L, pvprev, ia, ib, live)
                         for k in range(rs_ptr[d], rs_ptr[d + 1]):
-                            vsubmul(aprev, rs_j[k] * L, dfr, 0, rs_v[k])
+                            vaxpy(aprev, rs_j[k] * L, -rs_v[k], dfr, 0)
             elif stage == 0 and n_held == L:
                 pass  # every lane held: the last evaluations' outputs stand
             else:
@@ -286,13 +293,7 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
                 sg = s0 if stage == 0 else sm
                 ko = U(stage) * n * L
                 if stage == 0 and n_held > 0:
-                    for b in range(L):
-                        if held[b]:
-                            for p in range(npt):
-                                save_pz[p * L + b] = pz[p * L + b]
-                                save_pv[p * L + b] = pv[p * L + b]
-                            for j in range(n):
-                                save_kv[j * L + b] = kv[j * L + b]
+                    _copy_held(held, npt, n, pz, pv, kv, save_pz, save_pv, save_kv)
                 # --- right-hand side, every lane: accelerations into kv[stage] ---
                 for p in range(nmf):
                     o0 = qs + pt_idx[p, 0] * L
@@ -343,14 +344,8 @@ def integrate_lanes(codes, reads_acc, mass, n_multi, n_multi_force, n_single_for
                         for r in range(m):
                             vaxpy(sa, 0, r_c[a_, r], rhs, r * L)
                         vcopy(kv, ko + coupled[a_] * L, sa, 0)
-                if stage == 0 and n_held > 0:
-                    for b in range(L):
-                        if held[b]:
-                            for p in range(npt):
-                                pz[p * L + b] = save_pz[p * L + b]
-                                pv[p * L + b] = save_pv[p * L + b]
-                            for j in range(n):
-                                kv[j * L + b] = save_kv[j * L + b]
+                if stage == 0 and n_held > 0:  # the held lanes' outputs stand
+                    _copy_held(held, npt, n, save_pz, save_pv, save_kv, pz, pv, kv)
             if stage == 0:
                 any_acc = False
                 for b in range(L):

@@ -606,6 +606,17 @@ def damping_law(code, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, 
     raise ValueError("damping_law: unknown strategy code (not a row of models.control.LAWS)")
 
 
+@numba.njit(cache=True, inline="always")
+def _each_corner(law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, gain,
+                 out):
+    """``out[row, d] = law(...)`` of every corner ``d`` (:func:`damping_laws`; ``law`` is one
+    of the laws' compiled functions, specialised and inlined per law)."""
+    for d in range(out.shape[1]):
+        out[row, d] = law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
+                          c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
+                          b2[row, d], u, gain[row, d])
+
+
 @numba.njit(cache=True)
 def damping_laws(code, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u, gain,
                  out):
@@ -622,52 +633,33 @@ def damping_laws(code, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b
     ValueError
         If ``code`` is not a row of :data:`LAWS`.
     """
-    n = out.shape[1]
     if code == _PASSIVE:
-        for d in range(n):
-            out[row, d] = passive_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                       c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                       b2[row, d], u, gain[row, d])
+        _each_corner(passive_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2,
+                     u, gain, out)
     elif code == _SH:
-        for d in range(n):
-            out[row, d] = sh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                  b2[row, d], u, gain[row, d])
+        _each_corner(sh_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u,
+                     gain, out)
     elif code == _GH:
-        for d in range(n):
-            out[row, d] = gh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                  b2[row, d], u, gain[row, d])
+        _each_corner(gh_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u,
+                     gain, out)
     elif code == _ADD:
-        for d in range(n):
-            out[row, d] = add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                   c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                   b2[row, d], u, gain[row, d])
+        _each_corner(add_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2, u,
+                     gain, out)
     elif code == _SH_ADD:
-        for d in range(n):
-            out[row, d] = sh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                      c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                      b2[row, d], u, gain[row, d])
+        _each_corner(sh_add_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2,
+                     u, gain, out)
     elif code == _GH_ADD:
-        for d in range(n):
-            out[row, d] = gh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                      c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                      b2[row, d], u, gain[row, d])
+        _each_corner(gh_add_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1, b2,
+                     u, gain, out)
     elif code == _MIXED_SH_GH:
-        for d in range(n):
-            out[row, d] = mixed_sh_gh_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                           c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                           b2[row, d], u, gain[row, d])
+        _each_corner(mixed_sh_gh_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max, b1,
+                     b2, u, gain, out)
     elif code == _IMPROVED:
-        for d in range(n):
-            out[row, d] = improved_sh_gh_add_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                                  c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                                  b2[row, d], u, gain[row, d])
+        _each_corner(improved_sh_gh_add_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min,
+                     c_max, b1, b2, u, gain, out)
     elif code == _CLIPPED:
-        for d in range(n):
-            out[row, d] = clipped_hybrid_law(z2d[row, d], z1d[row, d], z2dd[row, d], z1dd[row, d],
-                                              c_passive[row, d], c_min[row, d], c_max[row, d], b1[row, d],
-                                              b2[row, d], u, gain[row, d])
+        _each_corner(clipped_hybrid_law, row, z2d, z1d, z2dd, z1dd, c_passive, c_min, c_max,
+                     b1, b2, u, gain, out)
     else:
         raise ValueError("damping_laws: unknown strategy code (not a row of models.control.LAWS)")
 

@@ -701,6 +701,24 @@ def _road_at(tracks, tr_x0, tr_inv_dx, tr_last, tr, x):
 
 
 @numba.njit(cache=True)
+def _refill_steps(i, base, filled, blen, n_steps, knots, chainage, signal, speed, dt, kn_t0,
+                  kn_x, kn_c, kn_v, kn_a, kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv):
+    """Move the step buffer on to step ``i``: steps ``i`` .. the buffer's end (it holds steps
+    ``base`` .. ``base + filled - 1``) to its start, the next ones up to ``i + blen`` evaluated
+    after them (:func:`_fill_steps`). Returns the new ``(base, filled)``. Both kernels call it
+    when fewer steps than they need ahead of ``i`` are in the buffer."""
+    keep = base + filled - i
+    for k in range(keep):
+        bx[k] = bx[i - base + k]
+        ba[k] = ba[i - base + k]
+        bv[k] = bv[i - base + k]
+    j1 = min(i + blen, n_steps)
+    _fill_steps(base + filled, j1, keep, knots, chainage, signal, speed, dt, kn_t0, kn_x,
+                kn_c, kn_v, kn_a, kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
+    return i, j1 - i
+
+
+@numba.njit(cache=True)
 def _fill_steps(j0, j1, k0, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c, kn_v, kn_a,
                 kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv):
     """Steps ``j0`` to ``j1 - 1``: chainage, load signal and speed into ``bx``, ``ba``, ``bv``
@@ -983,18 +1001,9 @@ def integrate(codes, reads_acc, mass, n_multi, n_multi_force, n_single_force, pt
     period = n_steps + 1 if all_fixed else hold  # steps between controller samples
     for i in range(n_steps):
         if i + every + 1 - base >= filled and base + filled < n_steps:
-            # keep steps i .. the buffer's end, evaluate the next ones after them
-            keep = base + filled - i
-            for k in range(keep):
-                bx[k] = bx[i - base + k]
-                ba[k] = ba[i - base + k]
-                bv[k] = bv[i - base + k]
-            j0 = base + filled
-            j1 = min(i + blen, n_steps)
-            _fill_steps(j0, j1, keep, knots, chainage, signal, speed, dt, kn_t0, kn_x, kn_c,
-                        kn_v, kn_a, kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
-            base = i
-            filled = j1 - i
+            base, filled = _refill_steps(i, base, filled, blen, n_steps, knots, chainage,
+                                         signal, speed, dt, kn_t0, kn_x, kn_c, kn_v, kn_a,
+                                         kn_sv, kn_sa, kn_state, kn_run, bx, ba, bv)
         ci = i - base           # buffer indices of steps i and i + 1
         cn = ci + 1
         s0 = ba[ci]

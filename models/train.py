@@ -978,18 +978,11 @@ def simulate(params: TrainParams, strategy: str, road_left, road_right, trajecto
     given = knots is None  # the steps' values given per step (else evaluated from knots)
     out = mb.run(cp, code, tracks, x0, dx, nn, trajectory.chainage if given else None,
                  trajectory.accel if given else None, dt, hold,
-                 ctrl.damper_time_constant_s, u, gain, output_every,
-                 dwell_steps=ctrl.dwell_steps(dt), series=bool(series),
-                 speed=trajectory.speed if grid is not None and given else None,
-                 cell_dx=grid.cell_m if grid is not None else 0.0,
-                 n_cells=grid.n_cells if grid is not None else 0,
-                 segments=grid.segments if grid is not None else None,
+                 ctrl.damper_time_constant_s, u, gain, output_every, series=bool(series),
                  method=integrator,
-                 rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None,
-                 knots=knots)
+                 **_kernel_options(ctrl, dt, trajectory, knots, grid, hold_at_rest))
     return _result(out, STRATEGIES[code], params, cp, dt, output_every, trajectory, knots,
                    grid, series)
-
 
 
 def simulate_lanes(params: TrainParams, strategies, road_left, road_right, trajectory,
@@ -1047,14 +1040,25 @@ def simulate_lanes(params: TrainParams, strategies, road_left, road_right, traje
         [r[3] for r in runs], codes, tracks, x0, dx, nn,
         trajectory.chainage if given else None, trajectory.accel if given else None, dt,
         ctrl.hold_steps(dt), ctrl.damper_time_constant_s, [r[1] for r in runs],
-        [r[2] for r in runs], output_every, dwell_steps=ctrl.dwell_steps(dt),
-        speed=trajectory.speed if grid is not None and given else None,
-        cell_dx=grid.cell_m if grid is not None else 0.0,
-        n_cells=grid.n_cells if grid is not None else 0,
-        segments=grid.segments if grid is not None else None,
-        rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None, knots=knots)
+        [r[2] for r in runs], output_every,
+        **_kernel_options(ctrl, dt, trajectory, knots, grid, hold_at_rest))
     return [_result(out, STRATEGIES[c], r[0], r[3], dt, output_every, trajectory, knots, grid,
                     False) for out, c, r in zip(outs, codes, runs)] + alone
+
+
+def _kernel_options(ctrl, dt: float, trajectory, knots, grid, hold_at_rest: bool) -> dict:
+    """The keyword arguments that both kernels (:func:`models.multibody.run`,
+    :func:`models.batch.run_lanes`) take alike: dwell, the steps' speeds and the load grid's
+    cells and segments, the hold at rest, the knots."""
+    given = knots is None
+    return dict(dwell_steps=ctrl.dwell_steps(dt),
+                speed=trajectory.speed if grid is not None and given else None,
+                cell_dx=grid.cell_m if grid is not None else 0.0,
+                n_cells=grid.n_cells if grid is not None else 0,
+                segments=grid.segments if grid is not None else None,
+                rest=(REST_VELOCITY, REST_ACCELERATION) if hold_at_rest else None,
+                knots=knots)
+
 
 def _checked_run(trajectory, dt, output_every, load_grid):
     """The checked (dt, output_every, trajectory at dt or None, knots or None) of a run."""
