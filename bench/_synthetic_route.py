@@ -84,6 +84,7 @@ class RouteSpec:
     seed: int = 0
     segment_m: float = 700.0
     name: str | None = None
+    sumo_step_s: float | None = None  # [sumo] step_length_s; None: the demo's (0.5 s)
 
     @property
     def length_m(self) -> float:
@@ -450,6 +451,8 @@ def route_toml(spec: RouteSpec, demo: dict, groups, bands, demand, route_edges, 
     sumo.update(nodes="sumo/route.nod.xml", edges="sumo/route.edg.xml",
                 additional="sumo/route.add.xml", route_edges=list(route_edges),
                 max_trip_s=float(max_trip_s))
+    if spec.sumo_step_s is not None:
+        sumo["step_length_s"] = float(spec.sumo_step_s)
     if spec.n_signals:
         sumo["tll"] = "sumo/route.tll.xml"
     else:
@@ -559,9 +562,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--segment-m", type=float, default=700.0)
     ap.add_argument("--name", default=None)
+    ap.add_argument("--sumo-step-s", type=float, default=None,
+                    help="[sumo] step_length_s (default the demo's)")
     a = ap.parse_args(argv)
     spec = RouteSpec(a.length_km, a.stops_per_km, a.signals_per_km, a.day_types, a.bands,
-                     a.seed, a.segment_m, a.name)
+                     a.seed, a.segment_m, a.name, a.sumo_step_s)
     path = generate(a.out_dir, spec)
     print(f"wrote {path}: {spec.n_stops} stops, {spec.n_signals} signals, "
           f"{spec.day_types} day types x {spec.bands} bands")

@@ -628,6 +628,9 @@ def main(argv=None) -> int:
                     "(default 3; quick: 1)")
     ap.add_argument("--workers", type=_ints, default=[1, 2])
     ap.add_argument("--route-seed", type=int, default=0, help="seed of the generated routes")
+    ap.add_argument("--sumo-step-s", type=float, default=None,
+                    help="the generated routes' [sumo] step_length_s (default the demo's "
+                         "0.5 s): what a coarser SUMO step saves")
     ap.add_argument("--quick", action="store_true",
                     help="1 day type x 1 band, 2 strategies, 1 seed: linearity, cheaply")
     ap.add_argument("--warm-responses", action="store_true",
@@ -659,10 +662,12 @@ def main(argv=None) -> int:
     measured = []
     for km in args.lengths_km:
         spec = synthetic.RouteSpec(km, args.stops_per_km, args.signals_per_km, day_types, bands,
-                                   args.route_seed)
+                                   args.route_seed, sumo_step_s=args.sumo_step_s)
+        step = "" if args.sumo_step_s is None else f"-step{args.sumo_step_s:g}s"
         t = time.perf_counter()
-        route = synthetic.generate(out / "routes" / f"{spec.route_name}-{day_types}x{bands}",
-                                   spec)
+        route = synthetic.generate(
+            out / "routes" / f"{spec.route_name}-{day_types}x{bands}{step}".replace(".", "p"),
+            spec)
         gen_s = time.perf_counter() - t
         print(f"{km:g} km: generated {route} in {gen_s:.1f} s ({spec.n_stops} stops, "
               f"{spec.n_signals} signals)", flush=True)
@@ -687,7 +692,7 @@ def main(argv=None) -> int:
                         os.environ["TRACKWEAR_CACHE"] = saved
             r.update(length_km=km, workers=w, day_types=day_types, bands=bands,
                      generate_s=gen_s, stops=spec.n_stops, signals=spec.n_signals,
-                     warm_responses=args.warm_responses)
+                     warm_responses=args.warm_responses, sumo_step_s=args.sumo_step_s)
             print(f"    wall {r['wall_s']:.1f} s, peak RSS {_gb(r['peak_rss_b'])} GB, "
                   f"PSS {_gb(r['peak_pss_b'])} GB", flush=True)
             if "stage_memory_b" in r and not args.flow:

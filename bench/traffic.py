@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python bench/traffic.py [--length-km 18] [--demands 400,700,1000,1350,1600]
 [--seed 0] [--section-km 4] [--warmup-s 300] [--overlap-m 1000] [--flows] [--no-state]
-[--car-action-step-s 1]``.
+[--car-action-step-s 1] [--sumo-step-s 1]``.
 
 Generates the route as ``bench/scale.py`` does (``bench/_synthetic_route.py``: an arterial
 corridor of the demo's kind, 2 lanes a direction, 1.2 signalised junctions a km), then runs one
@@ -15,7 +15,9 @@ signals let in), and the trip's traffic state at the signals ahead of the train
 observed (``greens``), the share of them that left cars queueing (``failed``), the cars left per
 approach lane (``left``) and whether that flags the trip ``saturated``; ``--no-state``: without
 recording it (what recording costs); ``--car-action-step-s 1``: the background cars decide
-once a second instead of every step (SUMO's ``actionStepLength``). The trip's cost grows with the vehicles SUMO moves: with the demand and,
+once a second instead of every step (SUMO's ``actionStepLength``); ``--sumo-step-s 1``: the
+whole simulation, the train included, at 1 s steps (``[sumo] step_length_s``; the demo's is
+0.5 s). The trip's cost grows with the vehicles SUMO moves: with the demand and,
 once the corridor saturates, with its queues.
 
 ``--section-km L``: the trip in sections of about L km (``[sumo] section_m``), each a SUMO
@@ -101,6 +103,9 @@ def main(argv=None) -> int:
                     help="the background cars' actionStepLength [s] (SUMO: how often a "
                          "driver decides; 0: every step, as the pipeline runs): what a "
                          "coarser decision interval saves and what it changes")
+    ap.add_argument("--sumo-step-s", type=float, default=None,
+                    help="[sumo] step_length_s (default the generated route's, the demo's "
+                         "0.5 s)")
     args = ap.parse_args(argv)
     if args.car_action_step_s > 0:
         from pipeline import demand
@@ -118,7 +123,8 @@ def main(argv=None) -> int:
         cfg = dataclasses.replace(
             cfg, section_m=1000.0 * args.section_km,
             warmup_s=cfg.warmup_s if args.warmup_s is None else args.warmup_s,
-            section_overlap_m=cfg.section_overlap_m if args.overlap_m is None else args.overlap_m)
+            section_overlap_m=cfg.section_overlap_m if args.overlap_m is None else args.overlap_m,
+            step_length_s=cfg.step_length_s if args.sumo_step_s is None else args.sumo_step_s)
         net = build_network(cfg, os.path.join(tmp, "cache"))
         geo = geometry_on(cfg, net)
         dwell = {s: 20.0 for s in geo.stops}
