@@ -531,11 +531,11 @@ def generate(out_dir, spec: RouteSpec, overwrite: bool = True) -> Path:
 
     # 1. a provisional folder (no stops, one segment) to read the built network's chainage
     (out / "sumo" / "route.add.xml").write_text(additional_xml([]), encoding="utf-8")
-    stub = [{"id": "S001", "chainage_start_m": 0.0, "chainage_end_m": spec.length_m,
-             **{k: v for k, v in demo["segments"][0].items()
-                if k not in ("id", "chainage_start_m", "chainage_end_m")}}]
+    one_segment = [{"id": "S001", "chainage_start_m": 0.0, "chainage_end_m": spec.length_m,
+                    **{k: v for k, v in demo["segments"][0].items()
+                       if k not in ("id", "chainage_start_m", "chainage_end_m")}}]
     (out / "route.toml").write_text(route_toml(spec, demo, groups, bands, demand, route_edges,
-                                               stub, 1800.0), encoding="utf-8")
+                                               one_segment, 1800.0), encoding="utf-8")
     geo = sumo_network.route_geometry(out)
     # 2. stops, feed, segments on that chainage
     stops = place_stops(spec, geo, rng_stops)

@@ -663,11 +663,10 @@ def main(argv=None) -> int:
     for km in args.lengths_km:
         spec = synthetic.RouteSpec(km, args.stops_per_km, args.signals_per_km, day_types, bands,
                                    args.route_seed, sumo_step_s=args.sumo_step_s)
-        step = "" if args.sumo_step_s is None else f"-step{args.sumo_step_s:g}s"
+        step = "" if args.sumo_step_s is None else f"-step{args.sumo_step_s:g}s".replace(".", "p")
         t = time.perf_counter()
-        route = synthetic.generate(
-            out / "routes" / f"{spec.route_name}-{day_types}x{bands}{step}".replace(".", "p"),
-            spec)
+        route = synthetic.generate(out / "routes" / f"{spec.route_name}-{day_types}x{bands}{step}",
+                                   spec)
         gen_s = time.perf_counter() - t
         print(f"{km:g} km: generated {route} in {gen_s:.1f} s ({spec.n_stops} stops, "
               f"{spec.n_signals} signals)", flush=True)

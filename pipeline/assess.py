@@ -820,22 +820,21 @@ def simulate_all(plan: Plan, traffic_call: Callable, vehicle_call: Callable,
     (trajectories, cases) in the order of ``plan.traffic_jobs`` x ``plan.strategies``, either
     way.
     """
-    if not bundled and per_trip:
+    if not bundled:
         trajs = [traffic_call(job) for job in plan.traffic_jobs]
-        cases = [vehicle_call(job["pattern"], tuple(plan.strategies), job["trip"], t)
-                 for job, t in zip(plan.traffic_jobs, trajs)]
+        # per_trip: one call per trip for all the strategies (a tuple), else one per strategy
+        each = [tuple(plan.strategies)] if per_trip else plan.strategies
+        cases = [vehicle_call(job["pattern"], s, job["trip"], t)
+                 for job, t in zip(plan.traffic_jobs, trajs) for s in each]
         trajs, cases = gather(trajs, cases) if gather is not None else (trajs, cases)
+        if not per_trip:
+            return trajs, cases
         ns = len(plan.strategies)
         for trip_cases in cases:
             if len(trip_cases) != ns:
                 raise RuntimeError(f"a vehicle call for {ns} strategies returned "
                                    f"{len(trip_cases)} cases")
         return trajs, [case for trip_cases in cases for case in trip_cases]
-    if not bundled:
-        trajs = [traffic_call(job) for job in plan.traffic_jobs]
-        cases = [vehicle_call(job["pattern"], s, job["trip"], t)
-                 for job, t in zip(plan.traffic_jobs, trajs) for s in plan.strategies]
-        return gather(trajs, cases) if gather is not None else (trajs, cases)
     by_pattern: dict[str, list[int]] = {}
     for i, job in enumerate(plan.traffic_jobs):
         by_pattern.setdefault(job["pattern"], []).append(i)

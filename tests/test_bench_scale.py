@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import tomllib
@@ -58,15 +59,13 @@ def test_demo_sections_are_kept(route):
     assert mine["timetable"]["day_types"][0]["name"] == "weekday"
 
 
-
 def test_sumo_step_changes_only_the_step_length(route, tmp_path):
     gen = generator()
     folder, spec = route
     demo = tomllib.loads((REPO / "data" / "routes" / "demo" / "route.toml").read_text())
     mine = tomllib.loads((folder / "route.toml").read_text())
     assert mine["sumo"]["step_length_s"] == demo["sumo"]["step_length_s"] == 0.5
-    coarse = gen.generate(tmp_path / "coarse", gen.RouteSpec(2.0, day_types=2, bands=3,
-                                                                 seed=7, sumo_step_s=1.0))
+    coarse = gen.generate(tmp_path / "coarse", dataclasses.replace(spec, sumo_step_s=1.0))
     theirs = tomllib.loads((coarse / "route.toml").read_text())
     assert theirs["sumo"].pop("step_length_s") == 1.0
     mine["sumo"].pop("step_length_s")
@@ -74,6 +73,7 @@ def test_sumo_step_changes_only_the_step_length(route, tmp_path):
     for f in sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file()):
         if f.name != "route.toml":
             assert (coarse / f).read_bytes() == (folder / f).read_bytes(), f
+
 
 @pytest.mark.slow
 def test_validate_smoke_run(route):
